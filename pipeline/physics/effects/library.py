@@ -1,0 +1,196 @@
+"""The built-in effect library (ARCHITECTURE.md section 4).
+
+Each class states its signature: what it does to a midspan deflection record, and where.
+``vehicle_suspension`` and ``train_mass`` (time-varying systems) are not implemented yet.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.physics.assembly import StructureSpec
+from pipeline.physics.effects.base import Effect, LoadCase, Param, register
+
+
+@register
+@dataclass(frozen=True)
+class BridgeDamping(Effect):
+    """Rayleigh damping of the bridge with equal ratio at bending modes 1 and 3."""
+
+    name = "bridge_damping"
+    category = "structure"
+    params = (Param("zeta", "1", 0.02, (0.0, 1.0), 0.0, "damping ratio at bending modes 1 and 3"),)
+    summary = "Rayleigh damping of the bridge, ratio zeta at bending modes 1 and 3"
+    signature = (
+        "lowers the resonant build-up during transit and makes the free vibration after the "
+        "train decay; the quasi-static part is unchanged (window: after, band: first_mode)"
+    )
+
+    def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
+        return spec.with_(bridge_zeta=p["zeta"])
+
+
+@register
+@dataclass(frozen=True)
+class BallastCoupling(Effect):
+    """The track as a second beam on a distributed Kelvin-Voigt ballast layer (the TTBI)."""
+
+    name = "ballast_coupling"
+    category = "structure"
+    params = (
+        Param(
+            "kf_Pa",
+            "Pa",
+            490.49e6,
+            (6e6, 600e6),
+            math.inf,
+            "layer stiffness per length (N/m per m); neutral: rigid",
+        ),
+        Param(
+            "cf_Pas",
+            "Pa s",
+            14.50e6,
+            (1e5, 100e6),
+            math.inf,
+            "layer damping per length (N s/m per m); neutral: rigid",
+        ),
+    )
+    summary = "track beam on a visco-elastic ballast layer; neutral: rigid layer"
+    signature = (
+        "spreads each axle over about 1 m of track and filters its high-frequency content; "
+        "with a light rail the bridge's first mode gains almost no damping (band: higher)"
+    )
+    requires = ("track",)
+
+    def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
+        return spec.with_(layer_kf_Pa=p["kf_Pa"], layer_cf_Pas=p["cf_Pas"])
+
+
+@register
+@dataclass(frozen=True)
+class ElasticBearings(Effect):
+    """Vertical springs of compliance 1/k at both supports."""
+
+    name = "elastic_bearings"
+    category = "structure"
+    params = (
+        Param("compliance_m_N", "m/N", 2e-10, (0.0, 5e-9), 0.0, "vertical compliance per support"),
+    )
+    summary = "vertical bearing springs (compliance 1/k) at both supports"
+    signature = (
+        "adds a settlement proportional to the load on the span (deeper quasi-static trough "
+        "while vehicles are on the span, most at entry and exit) and lowers f1 "
+        "(windows: transit_k, band: quasi_static)"
+    )
+
+    def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
+        return spec.with_(bearing_compliance_m_N=p["compliance_m_N"])
+
+
+@register
+@dataclass(frozen=True)
+class RotationalRestraint(Effect):
+    """Partial fixity: a rotational spring at each support."""
+
+    name = "rotational_restraint"
+    category = "structure"
+    params = (
+        Param(
+            "k_theta_Nm_rad", "N m/rad", 1e9, (0.0, 1e11), 0.0, "rotational stiffness per support"
+        ),
+    )
+    summary = "rotational springs at the supports (partial fixity; neutral 0: pinned)"
+    signature = (
+        "a shallower midspan trough and a higher f1; hogging near the supports "
+        "(windows: transit_k, band: quasi_static)"
+    )
+
+    def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
+        return spec.with_(k_theta_Nm_rad=p["k_theta_Nm_rad"])
+
+
+@register
+@dataclass(frozen=True)
+class AxleLoads(Effect):
+    """The manifest's axles instead of the lumped junction forces."""
+
+    name = "axle_loads"
+    category = "load"
+    summary = "the manifest's axle geometry instead of one force per vehicle junction"
+    signature = (
+        "splits each junction peak into bogie and axle sub-peaks and changes the excitation "
+        "harmonics (windows: transit_k, bands: quasi_static and higher)"
+    )
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(axles=True)
+
+
+@register
+@dataclass(frozen=True)
+class LoadDispersion(Effect):
+    """Each force spread uniformly along the deck by rail, sleepers and ballast."""
+
+    name = "load_dispersion"
+    category = "load"
+    params = (Param("spread_m", "m", 1.0, (0.0, 5.0), 0.0, "width of the spread"),)
+    summary = "each axle load spread uniformly over a length of deck"
+    signature = "rounds the peaks as loads enter and leave (windows: transit_k, band: higher)"
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(spread_m=p["spread_m"])
+
+
+@register
+@dataclass(frozen=True)
+class LoadScale(Effect):
+    """The train's weight differs from the manifest's by a factor."""
+
+    name = "load_scale"
+    category = "load"
+    params = (Param("scale", "1", 1.0, (0.3, 2.0), 1.0, "factor on every load"),)
+    summary = "the train's weight differs from the manifest's (neutral 1)"
+    signature = "scales the whole response; the shape is unchanged (every window and band)"
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(scale=case.scale * p["scale"])
+
+
+@register
+@dataclass(frozen=True)
+class SpeedError(Effect):
+    """The true speed differs from the manifest's by a factor."""
+
+    name = "speed_error"
+    category = "measurement"
+    params = (Param("speed_factor", "1", 1.0, (0.8, 1.2), 1.0, "true / manifest speed"),)
+    summary = "the true speed differs from the manifest's (neutral 1)"
+    signature = (
+        "stretches or compresses the record in time, so the error grows along the train "
+        "(the last transit windows most) and the resonant part changes"
+    )
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(speed_m_s=case.speed_m_s * p["speed_factor"])
+
+
+@register
+@dataclass(frozen=True)
+class SensorDrift(Effect):
+    """A laser baseline offset and a linear drift, from the train's entry."""
+
+    name = "sensor_drift"
+    category = "measurement"
+    params = (
+        Param("offset_m", "m", 0.0, (-1e-3, 1e-3), 0.0, "offset at the train's entry"),
+        Param("drift_m_s", "m/s", 0.0, (-1e-4, 1e-4), 0.0, "drift rate"),
+    )
+    summary = "laser baseline offset and linear drift (w += offset + drift t)"
+    signature = "a straight line under the whole record, visible in the before and after windows"
+
+    def output(self, t_s: np.ndarray, w_m: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+        return w_m + (p["offset_m"] + p["drift_m_s"] * t_s)[None, :]

@@ -1,0 +1,320 @@
+"""Trains as vehicles with axles, and the moving forces they put on the deck.
+
+A train is read from the manifest's ``[trains.NAME]`` table (FORMATS.md section 2): vehicles in
+running order, each with its length, axle offsets from its front and axle loads, optionally
+repeated.  Positions are measured behind the train's front, loads are forces in newtons.
+
+The base model lumps the train by the paper's junction rule (Aloisio et al., Eqs. 3-5): one
+force at each vehicle junction and at the two ends of the train, carrying half the weight of
+each vehicle it touches, so N vehicles give N + 1 forces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+class TrainError(ValueError):
+    """A train description that cannot be used; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One vehicle: length (m), axle offsets from its front (m) and axle loads (N)."""
+
+    name: str
+    length_m: float
+    axle_offsets_m: tuple[float, ...]
+    axle_loads_N: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        where = f"vehicle {self.name!r}"
+        if not self.length_m > 0:
+            raise TrainError(f"{where}: length_m must be > 0, got {self.length_m!r}")
+        if len(self.axle_offsets_m) != len(self.axle_loads_N):
+            raise TrainError(
+                f"{where}: axle_offsets_m has {len(self.axle_offsets_m)} entries but "
+                f"axle_loads_kN has {len(self.axle_loads_N)}"
+            )
+        if not self.axle_offsets_m:
+            raise TrainError(f"{where}: axle_offsets_m is empty; a vehicle needs an axle")
+        for x in self.axle_offsets_m:
+            if not 0.0 <= x <= self.length_m:
+                raise TrainError(
+                    f"{where}: axle offset {x!r} m lies outside [0, {self.length_m}] m"
+                )
+        for p in self.axle_loads_N:
+            if not (np.isfinite(p) and p >= 0):
+                raise TrainError(f"{where}: axle load must be finite and >= 0, got {p!r} N")
+
+    @property
+    def weight_N(self) -> float:
+        """Sum of the axle loads (N)."""
+        return float(sum(self.axle_loads_N))
+
+
+@dataclass(frozen=True)
+class Forces:
+    """Moving point forces: positions behind the train's front (m) and magnitudes (N)."""
+
+    offsets_m: np.ndarray
+    loads_N: np.ndarray
+
+    @property
+    def length_m(self) -> float:
+        """Distance from the first to the last force (m)."""
+        return float(self.offsets_m.max() - self.offsets_m.min())
+
+
+@dataclass(frozen=True)
+class Train:
+    """A train: vehicles in running order.
+
+    Parameters
+    ----------
+    vehicles : tuple of Vehicle
+        In running order, repeats expanded.
+    weights_known : bool
+        False when the axle loads are nominal (a load scale is then fitted).
+    name : str
+        The manifest key.
+    """
+
+    vehicles: tuple[Vehicle, ...]
+    weights_known: bool = True
+    name: str = "train"
+
+    def __post_init__(self) -> None:
+        if not self.vehicles:
+            raise TrainError(f"train {self.name!r}: no vehicles")
+
+    @classmethod
+    def from_manifest(cls, name: str, table: Mapping[str, Any]) -> Train:
+        """Build a train from a manifest ``[trains.NAME]`` table (loads in kN there).
+
+        Raises
+        ------
+        TrainError
+            For a missing or malformed key, naming ``trains.NAME.vehicles[i].KEY``.
+        """
+        where = f"trains.{name}"
+        allowed = {"vehicles", "weights_known"}
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            raise TrainError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        if "vehicles" not in table:
+            raise TrainError(f"{where}: missing key 'vehicles'")
+        vehicles: list[Vehicle] = []
+        v_allowed = {"name", "length_m", "axle_offsets_m", "axle_loads_kN", "repeat"}
+        for i, v in enumerate(table["vehicles"]):
+            vwhere = f"{where}.vehicles[{i}]"
+            if not isinstance(v, Mapping):
+                raise TrainError(f"{vwhere}: expected a table, got {type(v).__name__}")
+            unknown = sorted(set(v) - v_allowed)
+            if unknown:
+                raise TrainError(
+                    f"{vwhere}: unknown key(s) {unknown}; allowed: {sorted(v_allowed)}"
+                )
+            for key in ("length_m", "axle_offsets_m", "axle_loads_kN"):
+                if key not in v:
+                    raise TrainError(f"{vwhere}: missing key {key!r}")
+            repeat = v.get("repeat", 1)
+            if not isinstance(repeat, int) or repeat < 1:
+                raise TrainError(f"{vwhere}.repeat: expected an integer >= 1, got {repeat!r}")
+            try:
+                vehicle = Vehicle(
+                    name=str(v.get("name", f"vehicle{i}")),
+                    length_m=float(v["length_m"]),
+                    axle_offsets_m=tuple(float(x) for x in v["axle_offsets_m"]),
+                    axle_loads_N=tuple(1e3 * float(p) for p in v["axle_loads_kN"]),
+                )
+            except TrainError as exc:
+                raise TrainError(f"{vwhere}: {exc}") from None
+            except (TypeError, ValueError) as exc:
+                raise TrainError(f"{vwhere}: {exc}") from None
+            vehicles.extend([vehicle] * repeat)
+        weights_known = table.get("weights_known", True)
+        if not isinstance(weights_known, bool):
+            raise TrainError(
+                f"{where}.weights_known: expected true or false, got {weights_known!r}"
+            )
+        return cls(tuple(vehicles), weights_known, name)
+
+    @property
+    def length_m(self) -> float:
+        """Total length of the train (m)."""
+        return float(sum(v.length_m for v in self.vehicles))
+
+    def axles(self) -> Forces:
+        """The real axles: offsets behind the front (m) and loads (N)."""
+        offsets, loads, front = [], [], 0.0
+        for v in self.vehicles:
+            offsets.extend(front + np.asarray(v.axle_offsets_m))
+            loads.extend(v.axle_loads_N)
+            front += v.length_m
+        return Forces(np.asarray(offsets, float), np.asarray(loads, float))
+
+    def lumped(self) -> Forces:
+        """The paper's junction rule: N vehicles give N + 1 forces (Eq. 5)."""
+        ends = np.concatenate([[0.0], np.cumsum([v.length_m for v in self.vehicles])])
+        half = np.array([0.5 * v.weight_N for v in self.vehicles])
+        loads = np.zeros(len(ends))
+        loads[:-1] += half
+        loads[1:] += half
+        return Forces(ends, loads)
+
+    def dominant_length_m(self) -> float:
+        """The vehicle length that recurs most (ties: the longest): L_v of the paper's Eq. 27."""
+        lengths = [round(v.length_m, 6) for v in self.vehicles]
+        return float(max(set(lengths), key=lambda x: (lengths.count(x), x)))
+
+
+def equal_forces(n: int, spacing_m: float, load_N: float) -> Forces:
+    """``n`` equal forces at a constant spacing, the first at the front."""
+    return Forces(spacing_m * np.arange(n, dtype=float), np.full(n, float(load_N)))
+
+
+def paper_train() -> Train:
+    """The train of the paper's Table 3: two 5 m locomotives of 300 kN, seven 22 m cars of 600 kN.
+
+    Axles as in ARCHITECTURE.md's manifest example (loco axles at 1 and 4 m, car bogies at
+    2.5, 5, 17 and 19.5 m), 150 kN each.
+    """
+    loco = Vehicle("loco", 5.0, (1.0, 4.0), (150e3, 150e3))
+    car = Vehicle("car", 22.0, (2.5, 5.0, 17.0, 19.5), (150e3,) * 4)
+    return Train((loco, loco) + (car,) * 7, True, "paper-2L7C")
+
+
+def _as_times(t: Sequence[float] | np.ndarray) -> np.ndarray:
+    return np.atleast_1d(np.asarray(t, dtype=float))
+
+
+def nodal_loads(
+    forces: Forces,
+    speed_m_s: float,
+    t_s: Sequence[float] | np.ndarray,
+    node_x_m: np.ndarray,
+    *,
+    spread_m: float = 0.0,
+) -> np.ndarray:
+    """Nodal force history of moving forces (N, positive up; the train pushes down).
+
+    Each force at ``x = v t - offset`` is shared between the two nodes around it by linear
+    shape functions (the consistent load of a point force on hat functions), so the nodal
+    history is continuous and piecewise linear in time.  The supports' hat functions reach one
+    cell beyond the span, so a force arrives on a bearing node gradually; on fixed supports
+    that share is carried by the support and never enters the model.
+
+    Parameters
+    ----------
+    forces : Forces
+        Offsets behind the front (m) and magnitudes (N, downward).
+    speed_m_s : float
+        Train speed (m/s); the front is at x = 0 at t = 0.
+    t_s : array_like
+        Times (s) from the front's entry.
+    node_x_m : numpy.ndarray
+        Uniformly spaced node positions from 0 to L, supports included.
+    spread_m : float
+        Width of a uniform patch over which each force is spread (m); 0 for point forces.
+        The patch is integrated with 8-point Gauss-Legendre quadrature.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(len(node_x_m), len(t_s))`` nodal forces (N).
+    """
+    t = _as_times(t_s)
+    n_nodes = len(node_x_m)
+    h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
+    offsets, loads = _spread(forces, spread_m)
+    out = np.zeros((n_nodes, len(t)))
+    span = h * (n_nodes - 1)
+    # the end nodes' hat functions reach one cell beyond the supports (a force arrives on a
+    # bearing over one cell of approach), so every nodal history is continuous
+    bounds = np.searchsorted(t, np.stack([offsets - h, offsets + span + h]) / speed_m_s)
+    for k in range(len(loads)):
+        lo, hi = bounds[0, k], bounds[1, k]
+        s = (speed_m_s * t[lo:hi] - offsets[k]) / h
+        i = np.floor(s).astype(np.intp)
+        frac = s - i
+        cols = np.arange(lo, hi)
+        left = (i >= 0) & (i <= n_nodes - 1)
+        right = (i + 1 >= 0) & (i + 1 <= n_nodes - 1)
+        out[i[left], cols[left]] -= loads[k] * (1.0 - frac[left])
+        out[i[right] + 1, cols[right]] -= loads[k] * frac[right]
+    return out
+
+
+@dataclass(frozen=True)
+class Kinks:
+    """Where the nodal load histories of moving forces bend between samples.
+
+    A force crossing node ``j`` changes the slope of the nodal histories of nodes
+    ``j - 1, j, j + 1`` by ``slope * [+1, -2, +1]`` (hat functions), with
+    ``slope = -P v / h`` (N/s).  Linear interpolation between samples misses these bends; the
+    exact solver adds them back (:meth:`pipeline.physics.lti.ExactSolver.run`).
+
+    Attributes
+    ----------
+    step : numpy.ndarray
+        Index k of the sample interval ``(t_k, t_k+1)`` holding the bend.
+    offset_s : numpy.ndarray
+        Time of the bend after ``t_k`` (s).
+    node : numpy.ndarray
+        Node index j the force sits on (from -1 to N + 1: the supports' approach cells).
+    slope_N_s : numpy.ndarray
+        ``-P v / h`` (N/s).
+    """
+
+    step: np.ndarray
+    offset_s: np.ndarray
+    node: np.ndarray
+    slope_N_s: np.ndarray
+
+
+def load_kinks(
+    forces: Forces,
+    speed_m_s: float,
+    t_s: np.ndarray,
+    node_x_m: np.ndarray,
+    *,
+    spread_m: float = 0.0,
+) -> Kinks:
+    """The bends of :func:`nodal_loads` strictly inside the sample intervals of ``t_s``.
+
+    ``t_s`` must be uniformly spaced and ascending.
+    """
+    t = _as_times(t_s)
+    n_nodes = len(node_x_m)
+    h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
+    offsets, loads = _spread(forces, spread_m)
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    nodes = np.arange(-1, n_nodes + 1)
+    t_kink = ((nodes * h)[None, :] + offsets[:, None]) / speed_m_s
+    pos = (t_kink - t[0]) / dt
+    step = np.floor(pos).astype(np.intp)
+    offset = (pos - step) * dt
+    inside = (step >= 0) & (step < len(t) - 1) & (offset > 1e-12 * dt) & (offset < dt * (1 - 1e-12))
+    slope = np.broadcast_to((-loads * speed_m_s / h)[:, None], t_kink.shape)
+    node = np.broadcast_to(nodes[None, :], t_kink.shape)
+    return Kinks(step[inside], offset[inside], node[inside], slope[inside])
+
+
+def _spread(forces: Forces, spread_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets and loads, each force split into 8 Gauss-Legendre points over ``spread_m``."""
+    if spread_m <= 0:
+        return forces.offsets_m, forces.loads_N
+    xi, wi = np.polynomial.legendre.leggauss(8)
+    offsets = (forces.offsets_m[:, None] + 0.5 * spread_m * xi[None, :]).ravel()
+    loads = (forces.loads_N[:, None] * 0.5 * wi[None, :]).ravel()
+    return offsets, loads
+
+
+def clearing_time_s(forces: Forces, speed_m_s: float, span_m: float) -> float:
+    """Time (s) from the front's entry to the last force leaving the span."""
+    return float((span_m + forces.offsets_m.max()) / speed_m_s)

@@ -1,0 +1,1 @@
+"""Persistence: MCAP archive, Parquet sample tables, the versioned results store."""
