@@ -73,6 +73,17 @@ def run_ivp(model: Model, t: np.ndarray, method: str) -> tuple[float, np.ndarray
     return time.perf_counter() - t0, y[0], int(res.nfev)
 
 
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -112,7 +123,7 @@ def main() -> None:
             row[f"max_rel_diff_vs_{method}"] = float(np.abs(y - w[:n_short]).max() / peak)
         results[name] = row
     machine = {
-        "cpu": platform.processor() or platform.machine(),
+        "cpu": _cpu_name(),
         "cores": os.cpu_count(),
         "python": platform.python_version(),
         "numpy": np.__version__,

@@ -31,6 +31,7 @@ import numpy as np
 import scipy.integrate
 import scipy.linalg
 import scipy.signal
+import scipy.sparse
 from threadpoolctl import ThreadpoolController
 
 from pipeline.physics.assembly import System
@@ -278,9 +279,9 @@ class ExactSolver:
 
         Parameters
         ----------
-        u : numpy.ndarray
+        u : numpy.ndarray or scipy.sparse array
             ``(N + 1, T)`` nodal grid forces (N) at ``t_k = t_0 + k dt``; the state is at rest
-            at ``t_0`` and the load is linear between samples.
+            at ``t_0`` and the load is linear between samples (plus ``kinks``).
         dt : float
             Sample interval (s).
         c_out : numpy.ndarray
@@ -326,18 +327,25 @@ class ExactSolver:
         c_modal = (c_out @ m.v) * m.weight
         # modes the outputs cannot see (antisymmetric ones at midspan) are exactly zero there
         seen = np.flatnonzero(np.abs(c_modal).max(axis=0) > 1e-13 * np.abs(c_modal).max())
-        active = np.flatnonzero(np.abs(u).max(axis=1) > 0)
-        ua = u[active]
+        sparse = scipy.sparse.issparse(u)
+        if sparse:
+            u_t = u.T.tocsr()
+        else:
+            active = np.flatnonzero(np.abs(u).max(axis=1) > 0)
+            ua = u[active]
         y = np.zeros((c_out.shape[0], u.shape[1]))
         is_real = m.lam[seen].imag == 0
         for group, real in ((seen[~is_real], False), (seen[is_real], True)):
             if len(group) == 0:
                 continue
             e, phi1, phi2 = _foh_weights(m.lam[group], dt)
-            b = m.b[np.ix_(group, active)]
+            b = m.b[group] if sparse else m.b[np.ix_(group, active)]
             cs = c_modal[:, group]
             if real:
                 e, phi1, phi2, b, cs = e.real, phi1.real, phi2.real, b.real, cs.real
+            if sparse:
+                forcing = (u_t @ b.T).T if real else (u_t @ b.real.T).T + 1j * (u_t @ b.imag.T).T
+            elif real:
                 forcing = b @ ua
             else:
                 forcing = (b.real @ ua) + 1j * (b.imag @ ua)
@@ -369,6 +377,8 @@ class ExactSolver:
 
     def _run_expm(self, u: np.ndarray, dt: float, c_out: np.ndarray) -> np.ndarray:
         phi, g0, g1 = self._discrete(dt)
+        if scipy.sparse.issparse(u):
+            u = u.toarray()
         drive = g0 @ u[:, :-1] + g1 @ u[:, 1:]
         z = np.zeros(phi.shape[0])
         states = np.empty((phi.shape[0], u.shape[1]))

@@ -141,6 +141,10 @@ class Model:
     dx_m : float, optional
         Grid spacing (m); :func:`default_dx` otherwise.
 
+    Notes
+    -----
+    A train with ``weights_known = False`` gets ``load_scale`` in its base model.
+
     Raises
     ------
     EffectError
@@ -164,6 +168,12 @@ class Model:
         self._settings: dict[str, ParamSetting] = {}
         self._units: dict[str, str] = {}
         self._declare("base", base_params(case), base or {}, BASE_FIT_DEFAULTS)
+        effects = list(effects)
+        if not case.train.weights_known and not any(
+            resolve_effect(e[0] if isinstance(e, tuple) else e).name == "load_scale"
+            for e in effects
+        ):
+            effects.insert(0, "load_scale")  # nominal loads: the base fits the train's weight
         for item in effects:
             eff, settings = item if isinstance(item, tuple) else (item, {})
             cls = resolve_effect(eff)
@@ -280,6 +290,33 @@ class Model:
                 self._solvers.popitem(last=False)
         return solver
 
+    def _outputs(self, x_out_m: Sequence[float] | None) -> np.ndarray:
+        x_out = self.case.x_out_m if x_out_m is None else tuple(x_out_m)
+        if not x_out:
+            raise ValueError("no output positions: give x_out_m or set them in the case")
+        return np.asarray(x_out, dtype=float)
+
+    def _measure(self, t_rel: np.ndarray, w: np.ndarray, v: Mapping[str, float]) -> np.ndarray:
+        for cls in self.effects:
+            w = cls().output(t_rel, w, self._effect_values(cls, v))
+        return w
+
+    def simulate_static(
+        self,
+        t_s: np.ndarray,
+        values: Mapping[str, float] | None = None,
+        x_out_m: Sequence[float] | None = None,
+    ) -> np.ndarray:
+        """Deflection (m) with the loads applied statically (``K w = f`` at every time)."""
+        v = self.values(values)
+        system = self.system(v)
+        lc = self.load_case(v)
+        t_rel = np.atleast_1d(np.asarray(t_s, float)) - v["base.t_entry_s"]
+        u = nodal_loads(lc.forces(), lc.speed_m_s, t_rel, self.grid.x_nodes, spread_m=lc.spread_m)
+        c = system.output_matrix(self._outputs(x_out_m))
+        w = c @ np.linalg.solve(system.K, system.load_matrix() @ u)
+        return self._measure(t_rel, w, v)
+
     def simulate(
         self,
         t_s: np.ndarray,
@@ -310,40 +347,16 @@ class Model:
         if not dt > 0 or np.abs(np.diff(t) - dt).max() > 1e-6 * dt:
             raise ValueError("t_s must be uniformly spaced and ascending")
         v = self.values(values)
-        x_out = self.case.x_out_m if x_out_m is None else tuple(x_out_m)
-        if not x_out:
-            raise ValueError("no output positions: give x_out_m or set them in the case")
+        x_out = self._outputs(x_out_m)
         t_rel = t - v["base.t_entry_s"]
-        lead = max(0, math.ceil(t_rel[0] / dt - 1e-9))
-        t_run = t_rel[0] - dt * np.arange(lead, 0, -1)
-        t_run = np.concatenate([t_run, t_rel])
-        solver = self.solver(v)
         forces = self.load_case(v)
+        # at rest before the front reaches the first node's hat, one cell before the support
+        t_rest = -(self.grid.h + forces.spread_m) / forces.speed_m_s
+        lead = max(0, math.ceil((t_rel[0] - t_rest) / dt - 1e-9))
+        t_run = np.concatenate([t_rel[0] - dt * np.arange(lead, 0, -1), t_rel])
+        solver = self.solver(v)
         args = (forces.forces(), forces.speed_m_s, t_run, self.grid.x_nodes)
-        u = nodal_loads(*args, spread_m=forces.spread_m)
+        u = nodal_loads(*args, spread_m=forces.spread_m, sparse=True)
         kinks = load_kinks(*args, spread_m=forces.spread_m)
-        w = solver.run(u, dt, solver.output_matrix(np.asarray(x_out)), kinks)[:, lead:]
-        for cls in self.effects:
-            w = cls().output(t_rel, w, self._effect_values(cls, v))
-        return w
-
-
-def static_response(
-    model: Model,
-    t_s: np.ndarray,
-    values: Mapping[str, float] | None = None,
-    x_out_m: Sequence[float] | None = None,
-) -> np.ndarray:
-    """Deflection (m) under the loads applied statically (``K w = f`` at every time)."""
-    v = model.values(values)
-    system = model.system(v)
-    lc = model.load_case(v)
-    t_rel = np.asarray(t_s, float) - v["base.t_entry_s"]
-    u = nodal_loads(lc.forces(), lc.speed_m_s, t_rel, model.grid.x_nodes, spread_m=lc.spread_m)
-    x_out = model.case.x_out_m if x_out_m is None else tuple(x_out_m)
-    w = system.output_matrix(np.asarray(x_out)) @ np.linalg.solve(
-        system.K, system.load_matrix() @ u
-    )
-    for cls in model.effects:
-        w = cls().output(t_rel, w, model._effect_values(cls, v))
-    return w
+        w = solver.run(u, dt, solver.output_matrix(x_out), kinks)[:, lead:]
+        return self._measure(t_rel, w, v)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse
 
 
 class TrainError(ValueError):
@@ -200,7 +201,8 @@ def nodal_loads(
     node_x_m: np.ndarray,
     *,
     spread_m: float = 0.0,
-) -> np.ndarray:
+    sparse: bool = False,
+) -> np.ndarray | scipy.sparse.csc_array:
     """Nodal force history of moving forces (N, positive up; the train pushes down).
 
     Each force at ``x = v t - offset`` is shared between the two nodes around it by linear
@@ -216,38 +218,45 @@ def nodal_loads(
     speed_m_s : float
         Train speed (m/s); the front is at x = 0 at t = 0.
     t_s : array_like
-        Times (s) from the front's entry.
+        Times (s) from the front's entry, ascending.
     node_x_m : numpy.ndarray
         Uniformly spaced node positions from 0 to L, supports included.
     spread_m : float
         Width of a uniform patch over which each force is spread (m); 0 for point forces.
         The patch is integrated with 8-point Gauss-Legendre quadrature.
+    sparse : bool
+        Return a sparse matrix (each force touches two nodes at a time).
 
     Returns
     -------
-    numpy.ndarray
+    numpy.ndarray or scipy.sparse.csc_array
         ``(len(node_x_m), len(t_s))`` nodal forces (N).
     """
     t = _as_times(t_s)
     n_nodes = len(node_x_m)
     h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
     offsets, loads = _spread(forces, spread_m)
-    out = np.zeros((n_nodes, len(t)))
     span = h * (n_nodes - 1)
-    # the end nodes' hat functions reach one cell beyond the supports (a force arrives on a
-    # bearing over one cell of approach), so every nodal history is continuous
     bounds = np.searchsorted(t, np.stack([offsets - h, offsets + span + h]) / speed_m_s)
+    rows, cols, vals = [], [], []
     for k in range(len(loads)):
         lo, hi = bounds[0, k], bounds[1, k]
         s = (speed_m_s * t[lo:hi] - offsets[k]) / h
         i = np.floor(s).astype(np.intp)
         frac = s - i
-        cols = np.arange(lo, hi)
-        left = (i >= 0) & (i <= n_nodes - 1)
-        right = (i + 1 >= 0) & (i + 1 <= n_nodes - 1)
-        out[i[left], cols[left]] -= loads[k] * (1.0 - frac[left])
-        out[i[right] + 1, cols[right]] -= loads[k] * frac[right]
-    return out
+        col = np.arange(lo, hi)
+        for node, share in ((i, 1.0 - frac), (i + 1, frac)):
+            on = (node >= 0) & (node <= n_nodes - 1)
+            rows.append(node[on])
+            cols.append(col[on])
+            vals.append(-loads[k] * share[on])
+    shape = (n_nodes, len(t))
+    if not rows:
+        return scipy.sparse.csc_array(shape) if sparse else np.zeros(shape)
+    coo = scipy.sparse.coo_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=shape
+    )
+    return coo.tocsc() if sparse else coo.toarray()
 
 
 @dataclass(frozen=True)

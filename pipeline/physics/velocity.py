@@ -130,9 +130,9 @@ def velocity_study(
             v = v_kmh / 3.6
             dt = min(1e-3, 1 / (40 * f1))
             t_clear = clearing_time_s(forces, v, model.case.span_m)
-            t = np.arange(0.0, t_clear + free_periods / f1 + dt, dt)
+            t = np.arange(-model.grid.h / v, t_clear + free_periods / f1 + dt, dt)
             args = (forces, v, t, model.grid.x_nodes)
-            w = solver.run(nodal_loads(*args), dt, c_out, load_kinks(*args))[0]
+            w = solver.run(nodal_loads(*args, sparse=True), dt, c_out, load_kinks(*args))[0]
             daf[j] = np.abs(w).max() / w_static
             free[j] = np.abs(w[t > t_clear]).max()
             done += 1

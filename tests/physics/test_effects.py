@@ -9,7 +9,7 @@ from pipeline.physics import paper
 from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.effects import Effect, EffectError, get_effect, registered_effects
 from pipeline.physics.lti import ModalForm
-from pipeline.physics.model import Model, static_response
+from pipeline.physics.model import Model
 
 T = np.arange(-0.3, 6.8, 1e-3)
 REQUIRED = {
@@ -103,8 +103,8 @@ def test_elastic_bearings_add_half_the_load_times_the_compliance():
     """Static: each support carries P/2 and settles P c / 2, the midspan by the same."""
     c = 1e-9
     t = np.array([40.0 / paper.SPEED_M_S])  # the front 40 m past the left support
-    rigid = static_response(paper_model(), t)
-    soft = static_response(paper_model([("elastic_bearings", {"compliance_m_N": c})]), t)
+    rigid = paper_model().simulate_static(t)
+    soft = paper_model([("elastic_bearings", {"compliance_m_N": c})]).simulate_static(t)
     f = paper_model().load_case().forces()
     pos = paper.SPEED_M_S * t[0] - f.offsets_m
     h = paper_model().grid.h
@@ -174,3 +174,22 @@ def test_axle_loads_split_the_junction_peaks(base_record):
     # same train weight: the same mean deflection over the passage within 1 %
     assert axles.mean() == pytest.approx(base_record.mean(), rel=0.01)
     assert np.abs(axles - base_record).max() > 0.1 * np.abs(base_record).max()
+
+
+def test_unknown_weights_bring_load_scale_into_the_base():
+    case = paper.paper_case()
+    nominal = type(case.train)(case.train.vehicles, False, "nominal")
+    model = Model(
+        type(case)(
+            case.span_m,
+            case.mass_kg_m,
+            case.EI_Nm2,
+            nominal,
+            case.speed_m_s,
+            case.x_out_m,
+            case.track,
+        )
+    )
+    assert [e.name for e in model.effects] == ["load_scale"]
+    assert "load_scale.scale" in {p.key for p in model.parameters if p.fit}
+    assert [e.name for e in paper_model().effects] == []
