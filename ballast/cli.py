@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import demo, physics
+from ballast.commands import demo, ingest, physics
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ballast {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parsers(sub)
+    ingest.add_parsers(sub)
     physics.add_parsers(sub)
     return parser
 

@@ -1,0 +1,146 @@
+"""Read a whole campaign folder: every file through its reader, every problem reported.
+
+This is a plain function from a folder to data (streams, findings, file hashes); writing to the
+store is :mod:`storage`'s job.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pipeline.ingest.cbox import read_cbox
+from pipeline.ingest.miniseed import read_miniseed
+from pipeline.ingest.qa import chain_offsets, rate_findings
+from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream
+from pipeline.ingest.sensortool import read_sensortool
+from schemas.campaign import Manifest, load_manifest
+
+
+@dataclass(frozen=True)
+class FileInfo:
+    """One input file: path relative to the campaign, content hash, kind and samples read."""
+
+    path: str
+    sha256: str
+    kind: str
+    samples: int
+
+
+@dataclass
+class Campaign:
+    """Everything read from a campaign folder."""
+
+    folder: Path
+    manifest: Manifest
+    streams: list[Stream]
+    findings: list[Finding]
+    files: list[FileInfo] = field(default_factory=list)
+
+    @property
+    def id(self) -> str:
+        """The campaign id."""
+        return self.manifest.campaign.id
+
+    @property
+    def input_hash(self) -> str:
+        """SHA-256 over the sorted (path, sha256) of every input file."""
+        h = hashlib.sha256()
+        for f in sorted(self.files, key=lambda f: f.path):
+            h.update(f"{f.path}\0{f.sha256}\n".encode())
+        return h.hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _laser_reader(path: Path):
+    name = path.name.lower()
+    if name.endswith(".cbox.bin"):
+        return "cbox"
+    if name.endswith(".csv"):
+        return "sensortool"
+    raise IngestError(f"{path.name}: unknown laser file type (expected *.cbox.bin or *.csv)")
+
+
+def read_campaign(folder: str | Path, progress=None) -> Campaign:
+    """Read and check every file of a campaign folder.
+
+    Parameters
+    ----------
+    folder : path
+        The campaign folder (read only).
+    progress : callable, optional
+        ``progress(path)`` after each file.
+
+    Raises
+    ------
+    schemas.campaign.ManifestError
+        When ``campaign.toml`` or the folder's layout is wrong (every problem at once).
+    IngestError
+        When a file cannot be read as its format, or sensors and data do not match.
+    """
+    folder = Path(folder)
+    manifest = load_manifest(folder)
+    lasers = {x.channel: (x.id, float(x.range_mm)) for x in manifest.lasers}
+    streams: list[Stream] = []
+    findings: list[Finding] = []
+    files: list[FileInfo] = []
+
+    def take(rel: str, kind: str, result: ReadResult) -> None:
+        streams.extend(result.streams)
+        findings.extend(result.findings)
+        files.append(
+            FileInfo(rel, sha256_file(folder / rel), kind, sum(len(s) for s in result.streams))
+        )
+        if progress is not None:
+            progress(rel)
+
+    seen_laser_files = set()
+    for p in manifest.passages:
+        for rel in p.laser_files:
+            if rel in seen_laser_files:
+                raise IngestError(f"{rel}: named by more than one passage")
+            seen_laser_files.add(rel)
+            path = folder / rel
+            if path.stat().st_size == 0:
+                raise IngestError(f"{rel}: the file is empty (passage {p.id})")
+            kind = _laser_reader(path)
+            if kind == "cbox":
+                result = read_cbox(path, lasers, rel=rel)
+            else:
+                result = read_sensortool(path, lasers, timezone=manifest.campaign.timezone, rel=rel)
+            for s in result.streams:
+                s.meta["passage"] = p.id
+            take(rel, kind, result)
+    sensors = {
+        a.nslc: (a.id, a.sensitivity_counts_per_ms2) for a in manifest.accelerometers if a.nslc
+    }
+    accel_dir = folder / "accel"
+    accel_files = (
+        sorted(p for p in accel_dir.rglob("*") if p.is_file()) if accel_dir.is_dir() else []
+    )
+    for path in accel_files:
+        rel = path.relative_to(folder).as_posix()
+        take(rel, "miniseed", read_miniseed(path, sensors, rel=rel))
+    have = {s.sensor_id for s in streams}
+    missing = [a.id for a in manifest.accelerometers if a.id not in have]
+    if missing:
+        raise IngestError(
+            f"campaign.toml: accelerometers {missing} have no data in accel/ "
+            "(no stream with their nslc)"
+        )
+    if manifest.passages:
+        silent = [x.id for x in manifest.lasers if x.id not in have]
+        if silent:
+            raise IngestError(f"campaign.toml: lasers {silent} have no data in any laser file")
+    findings.extend(rate_findings(streams, "accel"))
+    findings.extend(chain_offsets(streams))
+    return Campaign(folder, manifest, streams, findings, files)

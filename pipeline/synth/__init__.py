@@ -1,0 +1,1 @@
+"""Synthetic campaigns in the real file formats (the demo and the hidden-effect tests)."""

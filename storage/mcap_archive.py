@@ -1,0 +1,178 @@
+"""The lossless MCAP archive of a campaign: one protobuf message per sample, zstd chunks.
+
+One channel per stream (topic ``/accel/<sensor>`` or ``/laser/<sensor>/<file>``) with the unit
+and calibration in its metadata; log time is the sample's UTC ns; the manifest and the
+sidecars are attachments.  Foxglove plots the fields of ``ballast.Sample`` directly.  The file
+is named by the campaign's input hash and written atomically (temporary name, then rename), so
+a changed campaign adds a new archive and never overwrites one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from google.protobuf import descriptor_pb2
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from pipeline.ingest.campaign import Campaign
+
+SCHEMA_NAME = "ballast.Sample"
+
+
+def sample_schema() -> bytes:
+    """The FileDescriptorSet of ``ballast.Sample``: t_ns, raw (sfixed64), value (double),
+    status (string, "ok" or a code)."""
+    fdp = descriptor_pb2.FileDescriptorProto(
+        name="ballast_sample.proto", package="ballast", syntax="proto3"
+    )
+    msg = fdp.message_type.add(name="Sample")
+    F = descriptor_pb2.FieldDescriptorProto
+    for number, (name, kind) in enumerate(
+        [
+            ("t_ns", F.TYPE_SFIXED64),
+            ("raw", F.TYPE_SFIXED64),
+            ("value", F.TYPE_DOUBLE),
+            ("status", F.TYPE_STRING),
+        ],
+        start=1,
+    ):
+        msg.field.add(name=name, number=number, type=kind, label=F.LABEL_OPTIONAL)
+    return descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
+
+
+_FIXED = np.dtype(
+    [("k1", "u1"), ("t", "<i8"), ("k2", "u1"), ("raw", "<i8"), ("k3", "u1"), ("value", "<f8")]
+)
+
+
+def encode_samples(
+    t_ns: np.ndarray, raw: np.ndarray, value: np.ndarray, status: np.ndarray
+) -> list[bytes]:
+    """Protobuf wire encoding of every sample (vectorised for the fixed-size fields)."""
+    rec = np.empty(len(t_ns), _FIXED)
+    rec["k1"], rec["k2"], rec["k3"] = 0x09, 0x11, 0x19
+    rec["t"], rec["raw"], rec["value"] = t_ns, raw, value
+    blob = rec.tobytes()
+    size = _FIXED.itemsize
+    tails = {}
+    out = []
+    for i, s in enumerate(status):
+        tail = tails.get(s)
+        if tail is None:
+            b = str(s).encode()
+            tail = tails[s] = b"\x22" + bytes([len(b)]) + b
+        out.append(blob[i * size : (i + 1) * size] + tail)
+    return out
+
+
+def decode_sample(data: bytes) -> tuple[int, int, float, str]:
+    """Inverse of :func:`encode_samples` for one message."""
+    rec = np.frombuffer(data[: _FIXED.itemsize], _FIXED)[0]
+    status = data[_FIXED.itemsize + 2 :].decode()
+    return int(rec["t"]), int(rec["raw"]), float(rec["value"]), status
+
+
+def archive_path(root: Path, campaign: Campaign) -> Path:
+    """Where a campaign's archive lives in the store."""
+    return root / "mcap" / campaign.id / f"{campaign.input_hash[:16]}.mcap"
+
+
+def _remove_stale(path: Path) -> None:
+    """Delete temporary files that a killed writer of this archive left behind."""
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        try:
+            pid = int(tmp.name.rsplit(".", 2)[-2])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except (ValueError, PermissionError):
+            continue
+
+
+def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
+    """Write the campaign's MCAP archive unless it exists; returns (path, written)."""
+    path = archive_path(root, campaign)
+    if path.exists():
+        return path, False
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    now = time.time_ns()
+    try:
+        with tmp.open("wb") as f:
+            w = Writer(f, compression=CompressionType.ZSTD)
+            w.start(profile="", library="ballast")
+            schema_id = w.register_schema(SCHEMA_NAME, "protobuf", sample_schema())
+            channels, parts = [], []
+            for s in campaign.streams:
+                if s.kind == "accel":
+                    topic = f"/accel/{s.sensor_id}"
+                else:
+                    topic = f"/laser/{s.sensor_id}/{Path(s.source).name}"
+                meta = {
+                    "unit": s.unit,
+                    "stream_id": s.stream_id,
+                    "sensor_id": s.sensor_id,
+                    "source": s.source,
+                    "fs_hz": repr(s.fs_hz),
+                    **{
+                        k: json.dumps(v, default=str)
+                        for k, v in s.meta.items()
+                        if not isinstance(v, np.ndarray)
+                    },
+                }
+                cid = w.register_channel(topic, "protobuf", schema_id, meta)
+                channels.append(cid)
+                parts.append(np.full(len(s), len(channels) - 1, np.int32))
+            t_all = np.concatenate([s.t_ns for s in campaign.streams])
+            which = np.concatenate(parts)
+            index = np.concatenate([np.arange(len(s)) for s in campaign.streams])
+            order = np.argsort(t_all, kind="stable")
+            encoded = [encode_samples(s.t_ns, s.raw, s.value, s.status) for s in campaign.streams]
+            for seq, k in enumerate(order):
+                st = which[k]
+                t = int(t_all[k])
+                w.add_message(channels[st], t, encoded[st][index[k]], t, seq)
+            manifest = (campaign.folder / "campaign.toml").read_bytes()
+            w.add_attachment(now, now, "campaign.toml", "application/toml", manifest)
+            for p in campaign.manifest.passages:
+                for rel in p.laser_files:
+                    side = (campaign.folder / rel).with_name(
+                        Path(rel).name.removesuffix(".bin") + ".json"
+                    )
+                    if rel.endswith(".cbox.bin") and side.is_file():
+                        w.add_attachment(
+                            now,
+                            now,
+                            side.relative_to(campaign.folder).as_posix(),
+                            "application/json",
+                            side.read_bytes(),
+                        )
+            w.finish()
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path, True
+
+
+def read_archive(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """Every channel of an archive back as arrays, keyed by topic."""
+    out: dict[str, dict[str, list]] = {}
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            d = out.setdefault(
+                channel.topic, {"t_ns": [], "raw": [], "value": [], "status": [], "log_time": []}
+            )
+            t, raw, value, status = decode_sample(message.data)
+            d["t_ns"].append(t)
+            d["raw"].append(raw)
+            d["value"].append(value)
+            d["status"].append(status)
+            d["log_time"].append(message.log_time)
+    return {k: {c: np.asarray(v) for c, v in d.items()} for k, d in out.items()}

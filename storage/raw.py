@@ -1,0 +1,130 @@
+"""Writing an ingested campaign to the store: sample tables, QA rows and the run record."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+import numpy as np
+import pyarrow as pa
+
+from pipeline.ingest.campaign import Campaign
+from schemas.tables import RESULTS
+from storage.delta import Store
+
+
+def code_version() -> str:
+    """The installed ballast version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ballast")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+def samples_table(campaign: Campaign, kind: str) -> pa.Table:
+    """One Arrow table of every sample of one kind (``accel`` or ``laser``)."""
+    streams = [s for s in campaign.streams if s.kind == kind]
+    n = [len(s) for s in streams]
+
+    def rep(values: list[str]) -> pa.Array:
+        return pa.DictionaryArray.from_arrays(
+            pa.array(np.repeat(np.arange(len(values), dtype=np.int32), n)), pa.array(values)
+        ).cast(pa.string())
+
+    if not streams:
+        return pa.table({"campaign": pa.array([], pa.string())}).select([])
+    return pa.table(
+        {
+            "campaign": rep([campaign.id] * len(streams)),
+            "sensor_id": rep([s.sensor_id for s in streams]),
+            "stream_id": rep([s.stream_id for s in streams]),
+            "t_ns": np.concatenate([s.t_ns for s in streams]),
+            "raw": np.concatenate([s.raw for s in streams]),
+            "value": np.concatenate([s.value for s in streams]),
+            "status": pa.array(np.concatenate([s.status for s in streams]), pa.string()),
+            "source": rep([s.source for s in streams]),
+            "input_hash": rep([campaign.input_hash] * len(streams)),
+        }
+    )
+
+
+def _provenance(n: int, run_id: str, campaign: Campaign, now: datetime) -> dict[str, list]:
+    return {
+        "run_id": [run_id] * n,
+        "campaign": [campaign.id] * n,
+        "passage": [None] * n,
+        "model_version": [None] * n,
+        "input_hash": [campaign.input_hash] * n,
+        "code_version": [code_version()] * n,
+        "created_at": [now] * n,
+    }
+
+
+@dataclass
+class IngestOutcome:
+    """What an ingest wrote: the run id and, per table, whether it committed."""
+
+    run_id: str
+    written: dict[str, int] = field(default_factory=dict)
+    previous_files: dict[str, str] | None = None
+
+
+def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) -> IngestOutcome:
+    """Write a read campaign: ``accel`` and ``laser`` partitions, ``qa`` rows, a ``runs`` row.
+
+    Idempotent: the same inputs again commit nothing.  Changed inputs replace the campaign's
+    partitions in a new table version (the old one stays readable).
+    """
+    run_id = run_id or uuid.uuid4().hex[:12]
+    now = datetime.now(UTC)
+    outcome = IngestOutcome(run_id)
+    runs = store.read("runs")
+    mine = [r for r in runs.to_pylist() if r["campaign"] == campaign.id and r["stage"] == "ingest"]
+    if mine:
+        last = max(mine, key=lambda r: r["created_at"])
+        outcome.previous_files = {f["path"]: f["sha256"] for f in json.loads(last["files"])}
+    for kind in ("accel", "laser"):
+        table = samples_table(campaign, kind)
+        if table.num_columns:
+            outcome.written[kind] = (
+                table.num_rows if store.replace_campaign(kind, campaign.id, table) else 0
+            )
+    qa = [f.as_dict() for f in campaign.findings]
+    qa_rows = {
+        **_provenance(len(qa), run_id, campaign, now),
+        **{
+            k: [q[k] for q in qa]
+            for k in ("stream", "check", "value", "unit", "severity", "message")
+        },
+    }
+    outcome.written["qa"] = store.merge("qa", pa.table(qa_rows, schema=RESULTS["qa"]))
+    files = json.dumps([vars(f) for f in campaign.files])
+    run_row = {
+        **_provenance(1, run_id, campaign, now),
+        "stage": ["ingest"],
+        "status": ["completed"],
+        "files": [files],
+        "parameters": [json.dumps({"folder": str(campaign.folder)})],
+    }
+    if not any(r["input_hash"] == campaign.input_hash for r in mine):
+        outcome.written["runs"] = store.merge("runs", pa.table(run_row, schema=RESULTS["runs"]))
+    else:
+        outcome.written["runs"] = 0
+    return outcome
+
+
+def read_stream(store: Store, kind: str, campaign: str, sensor_id: str) -> dict[str, np.ndarray]:
+    """A stream back as arrays (``t_ns``, ``raw``, ``value``, ``status``), in time order."""
+    import pyarrow.compute as pc
+
+    t = store.read(
+        kind, filters=(pc.field("campaign") == campaign) & (pc.field("sensor_id") == sensor_id)
+    )
+    if t.num_rows == 0:
+        raise KeyError(f"no {kind} samples for sensor {sensor_id!r} of campaign {campaign!r}")
+    t = t.sort_by("t_ns")
+    return {c: t[c].to_numpy(zero_copy_only=False) for c in ("t_ns", "raw", "value", "status")}
