@@ -19,6 +19,7 @@ import numpy as np
 from pipeline.physics.assembly import Beam
 from pipeline.physics.closed_forms import beam_frequency_hz
 from pipeline.physics.model import BridgeCase, Model, default_dx
+from pipeline.physics.paper import TRACK as TABLE3_TRACK
 from pipeline.physics.trains import Train, clearing_time_s
 from pipeline.synth.ambient import Mode, chain_records
 from pipeline.synth.formats import (
@@ -93,7 +94,7 @@ class SynthSpec:
     span_m: float = 19.85
     mass_kg_m: float = 28015.0
     EI_Nm2: float = 1.3068e11
-    track: Beam | None = Beam(20.0, 1.7493e6)
+    track: Beam | None = TABLE3_TRACK
     torsion_Hz: tuple[float, float] = (9.0, 21.0)
     ambient_zeta: float = 0.012
     ambient_minutes: float = 20.0
