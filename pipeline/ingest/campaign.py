@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.ingest.cbox import read_cbox
+from pipeline.ingest.channels import read_obspy_channels, read_saf
 from pipeline.ingest.miniseed import read_miniseed
 from pipeline.ingest.qa import chain_offsets, rate_findings
 from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream
@@ -127,9 +128,29 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
     accel_files = (
         sorted(p for p in accel_dir.rglob("*") if p.is_file()) if accel_dir.is_dir() else []
     )
+    by_file: dict[str, dict[int, tuple[str, float]]] = {}
+    for a in manifest.accelerometers:
+        if a.file is not None:
+            by_file.setdefault(Path(a.file).as_posix(), {})[a.channel or 0] = (
+                a.id,
+                a.sensitivity_counts_per_ms2,
+            )
     for path in accel_files:
         rel = path.relative_to(folder).as_posix()
-        take(rel, "miniseed", read_miniseed(path, sensors, rel=rel))
+        if rel in by_file:
+            if path.suffix.lower() == ".saf":
+                take(rel, "saf", read_saf(path, by_file[rel], rel=rel))
+            else:
+                kind = "evt" if path.suffix.lower() == ".evt" else "obspy"
+                take(rel, kind, read_obspy_channels(path, by_file[rel], rel=rel))
+        else:
+            take(rel, "miniseed", read_miniseed(path, sensors, rel=rel))
+    named = {Path(a.file).as_posix() for a in manifest.accelerometers if a.file is not None}
+    absent = sorted(named - {p.relative_to(folder).as_posix() for p in accel_files})
+    if absent:
+        raise IngestError(
+            f"campaign.toml: accelerometers name file(s) {absent} that are not in accel/"
+        )
     have = {s.sensor_id for s in streams}
     missing = [a.id for a in manifest.accelerometers if a.id not in have]
     if missing:
