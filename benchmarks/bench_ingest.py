@@ -46,7 +46,9 @@ def _protobuf_baseline(campaign, n: int, out: Path) -> float:
         sid = w.register_schema("ballast.Sample", "protobuf", sample_schema())
         cid = w.register_channel("/x", "protobuf", sid)
         for k in range(n):
-            msg = cls(t_ns=int(s.t_ns[k]), raw=int(s.raw[k]), value=float(s.value[k]), status=s.status[k])
+            msg = cls(
+                t_ns=int(s.t_ns[k]), raw=int(s.raw[k]), value=float(s.value[k]), status=s.status[k]
+            )
             w.add_message(cid, int(s.t_ns[k]), msg.SerializeToString(), int(s.t_ns[k]))
         w.finish()
     return (time.perf_counter() - t0) / n
@@ -58,8 +60,13 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        spec = SynthSpec(ambient_minutes=20.0, passages=(
-            PassageSpec("P1", 110.0, tail_s=294.0), PassageSpec("P2", 96.0, fmt="csv", tail_s=293.0)))
+        spec = SynthSpec(
+            ambient_minutes=20.0,
+            passages=(
+                PassageSpec("P1", 110.0, tail_s=294.0),
+                PassageSpec("P2", 96.0, fmt="csv", tail_s=293.0),
+            ),
+        )
         write_synthetic_campaign(root / "camp", root / "truth.json", spec, seed=1)
         t0 = time.perf_counter()
         c = read_campaign(root / "camp")
@@ -83,18 +90,35 @@ def main() -> None:
         mcap_bytes = path.stat().st_size
         base_per_sample = _protobuf_baseline(c, 200_000, root / "base.mcap")
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "ballast", "ingest", str(root / "camp"),
-                            "--store", str(root / "store2"), "--json"], capture_output=True, text=True)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ballast",
+                "ingest",
+                str(root / "camp"),
+                "--store",
+                str(root / "store2"),
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+        )
         t_cli = time.perf_counter() - t0
         assert r.returncode == 0, r.stderr
     n = n_accel + n_laser
     out = {
-        "samples": n, "accel_samples": n_accel, "laser_samples": n_laser,
-        "read_s": t_read, "read_samples_per_s": n / t_read,
-        "tables_s": t_arrow + t_delta, "delta_samples_per_s": n / (t_arrow + t_delta),
+        "samples": n,
+        "accel_samples": n_accel,
+        "laser_samples": n_laser,
+        "read_s": t_read,
+        "read_samples_per_s": n / t_read,
+        "tables_s": t_arrow + t_delta,
+        "delta_samples_per_s": n / (t_arrow + t_delta),
         "parquet_baseline_samples_per_s": n / (t_arrow + t_parquet),
         "mseed_to_parquet_samples_per_s": n_accel / (t_read + t_arrow + t_delta),
-        "mcap_s": t_mcap, "mcap_samples_per_s": n / t_mcap,
+        "mcap_s": t_mcap,
+        "mcap_samples_per_s": n / t_mcap,
         "mcap_bytes_per_sample": mcap_bytes / n,
         "mcap_protobuf_baseline_samples_per_s": 1 / base_per_sample,
         "ingest_cli_s": t_cli,

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from pipeline.ingest.campaign import Campaign
+from storage.mcap_bulk import BulkWriter
 
 SCHEMA_NAME = "ballast.Sample"
 
@@ -50,28 +50,22 @@ _FIXED = np.dtype(
 )
 
 
-def encode_samples(
-    t_ns: np.ndarray, raw: np.ndarray, value: np.ndarray, status: np.ndarray
-) -> list[bytes]:
-    """Protobuf wire encoding of every sample (vectorised for the fixed-size fields)."""
+def encode_fixed(t_ns: np.ndarray, raw: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``(n, 27)`` uint8: the wire encoding of fields 1-3 (sfixed64, sfixed64, double)."""
     rec = np.empty(len(t_ns), _FIXED)
     rec["k1"], rec["k2"], rec["k3"] = 0x09, 0x11, 0x19
     rec["t"], rec["raw"], rec["value"] = t_ns, raw, value
-    blob = rec.tobytes()
-    size = _FIXED.itemsize
-    tails = {}
-    out = []
-    for i, s in enumerate(status):
-        tail = tails.get(s)
-        if tail is None:
-            b = str(s).encode()
-            tail = tails[s] = b"\x22" + bytes([len(b)]) + b
-        out.append(blob[i * size : (i + 1) * size] + tail)
-    return out
+    return rec.view(np.uint8).reshape(len(rec), _FIXED.itemsize)
+
+
+def encode_status(status: np.ndarray) -> tuple[list[bytes], np.ndarray]:
+    """The distinct encodings of field 4 and, per sample, which one it ends with."""
+    names, index = np.unique(np.asarray(status).astype(str), return_inverse=True)
+    return [b"\x22" + bytes([len(n.encode())]) + n.encode() for n in names], index
 
 
 def decode_sample(data: bytes) -> tuple[int, int, float, str]:
-    """Inverse of :func:`encode_samples` for one message."""
+    """Inverse of :func:`encode_fixed` and :func:`encode_status` for one message."""
     rec = np.frombuffer(data[: _FIXED.itemsize], _FIXED)[0]
     status = data[_FIXED.itemsize + 2 :].decode()
     return int(rec["t"]), int(rec["raw"]), float(rec["value"]), status
@@ -105,10 +99,9 @@ def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
     now = time.time_ns()
     try:
         with tmp.open("wb") as f:
-            w = Writer(f, compression=CompressionType.ZSTD)
-            w.start(profile="", library="ballast")
+            w = BulkWriter(f)
             schema_id = w.register_schema(SCHEMA_NAME, "protobuf", sample_schema())
-            channels, parts = [], []
+            channels = []
             for s in campaign.streams:
                 if s.kind == "accel":
                     topic = f"/accel/{s.sensor_id}"
@@ -126,18 +119,22 @@ def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
                         if not isinstance(v, np.ndarray)
                     },
                 }
-                cid = w.register_channel(topic, "protobuf", schema_id, meta)
-                channels.append(cid)
-                parts.append(np.full(len(s), len(channels) - 1, np.int32))
+                channels.append(w.register_channel(topic, "protobuf", schema_id, meta))
             t_all = np.concatenate([s.t_ns for s in campaign.streams])
-            which = np.concatenate(parts)
-            index = np.concatenate([np.arange(len(s)) for s in campaign.streams])
             order = np.argsort(t_all, kind="stable")
-            encoded = [encode_samples(s.t_ns, s.raw, s.value, s.status) for s in campaign.streams]
-            for seq, k in enumerate(order):
-                st = which[k]
-                t = int(t_all[k])
-                w.add_message(channels[st], t, encoded[st][index[k]], t, seq)
+            which = np.concatenate(
+                [
+                    np.full(len(s), c, np.uint16)
+                    for s, c in zip(campaign.streams, channels, strict=True)
+                ]
+            )
+            payload = encode_fixed(
+                t_all,
+                np.concatenate([s.raw for s in campaign.streams]),
+                np.concatenate([s.value for s in campaign.streams]),
+            )
+            tails, tail_of = encode_status(np.concatenate([s.status for s in campaign.streams]))
+            w.add_messages(which[order], t_all[order], payload[order], tails, tail_of[order])
             manifest = (campaign.folder / "campaign.toml").read_bytes()
             w.add_attachment(now, now, "campaign.toml", "application/toml", manifest)
             for p in campaign.manifest.passages:

@@ -86,6 +86,34 @@ def test_mcap_archive_round_trip(tiny_campaign, tmp_path):
     assert not list(path.parent.glob(".*.tmp"))
 
 
+def test_mcap_messages_decode_with_the_protobuf_library(tiny_campaign, tmp_path):
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.reader import make_reader
+
+    from storage.mcap_archive import SCHEMA_NAME
+
+    c = read_campaign(tiny_campaign)
+    path, _ = write_archive(tmp_path / "store", c)
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == sum(len(s) for s in c.streams)
+        schema = next(iter(summary.schemas.values()))
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(descriptor_pb2.FileDescriptorSet.FromString(schema.data).file[0])
+        cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(SCHEMA_NAME))
+        attachments = {a.name for a in reader.iter_attachments()}
+        assert attachments == {"campaign.toml", "laser/p1.cbox.json"}
+        units = set()
+        for i, (_, channel, message) in enumerate(reader.iter_messages()):
+            m = cls.FromString(message.data)
+            assert m.t_ns == message.log_time and m.status
+            units.add(channel.metadata["unit"])
+            if i > 5000:
+                break
+        assert units <= {"m", "m/s^2"}
+
+
 def test_analysts_read_the_tables_with_duckdb(tiny_campaign, tmp_path):
     duckdb = pytest.importorskip("duckdb")
     store = Store(tmp_path / "store")
