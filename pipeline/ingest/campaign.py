@@ -14,7 +14,7 @@ from pipeline.ingest.cbox import read_cbox
 from pipeline.ingest.channels import read_obspy_channels, read_saf
 from pipeline.ingest.miniseed import read_miniseed
 from pipeline.ingest.qa import chain_offsets, rate_findings
-from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream
+from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, datetime_ns
 from pipeline.ingest.sensortool import read_sensortool
 from schemas.campaign import Manifest, load_manifest
 
@@ -71,6 +71,28 @@ def _laser_reader(path: Path):
     raise IngestError(f"{path.name}: unknown laser file type (expected *.cbox.bin or *.csv)")
 
 
+def _window_findings(passage, rel: str, streams: list[Stream]) -> list[Finding]:
+    """Does the record cover the passage window [start, end)?"""
+    if passage.start is None or not streams:
+        return []
+    start, end = datetime_ns(passage.start), datetime_ns(passage.end)
+    t0, t1 = streams[0].t_ns[0], streams[0].t_ns[-1]
+    if t0 <= start and t1 >= end - round(1e9 / streams[0].fs_hz):
+        return []
+    lost = (max(0, t0 - start) + max(0, end - t1)) / 1e9
+    return [
+        Finding(
+            rel,
+            "window_coverage",
+            lost,
+            "s",
+            "warning",
+            f"passage {passage.id}'s window [{passage.start.isoformat()}, "
+            f"{passage.end.isoformat()}) is not all in the record: {lost:.3f} s missing",
+        )
+    ]
+
+
 def read_campaign(folder: str | Path, progress=None) -> Campaign:
     """Read and check every file of a campaign folder.
 
@@ -120,6 +142,7 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
                 result = read_sensortool(path, lasers, timezone=manifest.campaign.timezone, rel=rel)
             for s in result.streams:
                 s.meta["passage"] = p.id
+            result.findings.extend(_window_findings(p, rel, result.streams))
             take(rel, kind, result)
     sensors = {
         a.nslc: (a.id, a.sensitivity_counts_per_ms2) for a in manifest.accelerometers if a.nslc

@@ -43,6 +43,14 @@ class Finding:
         }
 
 
+def datetime_ns(dt) -> int:
+    """UTC ns of an aware datetime, in integer arithmetic (floats lose the microseconds)."""
+    import calendar
+
+    utc = dt.utctimetuple()
+    return (calendar.timegm(utc) * 1_000_000 + dt.microsecond) * 1000
+
+
 def sample_times_ns(t0_ns: int, fs_hz: float, n: int | np.ndarray) -> np.ndarray:
     """``t0_ns + round(k * 1e9 / fs)`` for ``k = 0 .. n - 1`` (or for the given indices)."""
     k = np.arange(n, dtype=np.int64) if np.isscalar(n) else np.asarray(n, dtype=np.int64)

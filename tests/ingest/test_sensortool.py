@@ -85,3 +85,19 @@ def test_structural_errors_name_file_and_line(tmp_path):
     empty.write_text("")
     with pytest.raises(IngestError, match="empty"):
         read_sensortool(empty, LASERS)
+
+
+def test_a_window_outside_the_record_is_flagged(tiny_campaign):
+    from pipeline.ingest.campaign import read_campaign
+
+    toml = tiny_campaign / "campaign.toml"
+    toml.write_text(
+        toml.read_text().replace(
+            'laser_files = ["laser/p2.csv"]',
+            'laser_files = ["laser/p2.csv"]\nstart = "2021-05-12T12:31:04Z"\nend = "2021-05-12T12:31:09Z"',
+        )
+    )
+    c = read_campaign(tiny_campaign)
+    (f,) = [f for f in c.findings if f.check == "window_coverage"]
+    # the record runs 12:31:05.000 to 12:31:07.499: 1 s missing before, 1.501 s after
+    assert f.severity == "warning" and f.value == pytest.approx(2.501, abs=1e-6)

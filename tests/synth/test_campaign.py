@@ -8,6 +8,7 @@ import pytest
 
 from pipeline.ingest.campaign import read_campaign
 from pipeline.ingest.cbox import parse_utc_ns
+from pipeline.ingest.records import datetime_ns
 from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
 
 
@@ -39,7 +40,7 @@ def test_truth_lies_outside_and_matches_the_files(synthetic):
         streams = [s for s in c.streams if s.meta.get("passage") == pid]
         assert len(streams) == 2 and all(len(s) == p["samples"] for s in streams)
         start = next(q.start for q in c.manifest.passages if q.id == pid)
-        assert streams[0].t0_ns == int(start.timestamp()) * 1_000_000_000
+        assert streams[0].t0_ns == datetime_ns(start)
         d = np.mean([s.value for s in streams], axis=0)
         w = d - np.median(d[:2000])
         # the symmetric lasers' mean cancels the twist; 2 um noise over 2 lasers
@@ -47,6 +48,7 @@ def test_truth_lies_outside_and_matches_the_files(synthetic):
         entry = parse_utc_ns(p["t_front_at_x0_utc"], "")
         assert (entry - streams[0].t0_ns) / 1e9 == pytest.approx(p["t_entry_s_in_window"])
     assert not c.manifest.trains["freight-unknown"].weights_known
+    assert not [f for f in c.findings if f.check == "window_coverage"]
 
 
 def test_ambient_chains_carry_the_offset(synthetic):
