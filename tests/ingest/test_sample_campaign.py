@@ -8,7 +8,6 @@ import pytest
 
 from pipeline.ingest.campaign import read_campaign
 from pipeline.ingest.cbox import parse_utc_ns
-from pipeline.ingest.records import datetime_ns
 
 
 @pytest.fixture(scope="module")
