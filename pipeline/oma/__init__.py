@@ -1,0 +1,1 @@
+"""Operational modal analysis: covariance-driven stochastic subspace identification."""
