@@ -43,7 +43,9 @@ class IdentifiedMode:
 
 def _check_int(name: str, value: object, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-        raise OMAError(f"The {name!r} parameter of SSICov must be an int >= {low}. Got {value!r} instead.")
+        raise OMAError(
+            f"The {name!r} parameter of SSICov must be an int >= {low}. Got {value!r} instead."
+        )
     return int(value)
 
 
@@ -72,10 +74,20 @@ class SSICov:
         Stable poles a cluster needs to be a mode (default: a third of the orders).
     """
 
-    def __init__(self, i: int = 7, max_order: int = 20, n_blocks: int = 70, refs=None,
-                 band_Hz: tuple[float, float] | None = (0.3, 40.0), decimate: int = 1,
-                 f_tol: float = 0.01, zeta_tol: float = 0.05, mac_min: float = 0.98,
-                 zeta_max: float = 0.2, min_poles: int | None = None) -> None:
+    def __init__(
+        self,
+        i: int = 7,
+        max_order: int = 20,
+        n_blocks: int = 70,
+        refs=None,
+        band_Hz: tuple[float, float] | None = (0.3, 40.0),
+        decimate: int = 1,
+        f_tol: float = 0.01,
+        zeta_tol: float = 0.05,
+        mac_min: float = 0.98,
+        zeta_max: float = 0.2,
+        min_poles: int | None = None,
+    ) -> None:
         self.i = i
         self.max_order = max_order
         self.n_blocks = n_blocks
@@ -93,20 +105,26 @@ class SSICov:
         _check_int("max_order", self.max_order, 2)
         _check_int("n_blocks", self.n_blocks, 2)
         _check_int("decimate", self.decimate, 1)
-        l, n = y.shape
-        if self.max_order > l * self.i:
-            raise OMAError(f"The 'max_order' parameter of SSICov must be <= l * i = {l * self.i} "
-                           f"(channels x block rows). Got {self.max_order} instead.")
-        bad = [k for k in range(l) if not np.all(np.isfinite(y[k]))]
+        n_ch, n = y.shape
+        if self.max_order > n_ch * self.i:
+            raise OMAError(
+                f"The 'max_order' parameter of SSICov must be <= n_ch * i = {n_ch * self.i} "
+                f"(channels x block rows). Got {self.max_order} instead."
+            )
+        bad = [k for k in range(n_ch) if not np.all(np.isfinite(y[k]))]
         if bad:
-            raise OMAError(f"channel(s) {bad} hold NaN or infinite samples; drop or fill them first")
-        flat = [k for k in range(l) if np.ptp(y[k]) == 0]
+            raise OMAError(
+                f"channel(s) {bad} hold NaN or infinite samples; drop or fill them first"
+            )
+        flat = [k for k in range(n_ch) if np.ptp(y[k]) == 0]
         if flat:
             raise OMAError(f"channel(s) {flat} are constant: no vibration to identify")
         need = self.n_blocks * (4 * self.i + 2) * self.decimate
         if n < need:
-            raise OMAError(f"the record has {n} samples; i = {self.i} and n_blocks = {self.n_blocks} "
-                           f"need at least {need}")
+            raise OMAError(
+                f"the record has {n} samples; i = {self.i} and n_blocks = {self.n_blocks} "
+                f"need at least {need}"
+            )
 
     def fit(self, y: np.ndarray, fs: float, delays_s: np.ndarray | None = None) -> SSICov:
         """Identify the modes of ``y`` (channels x samples, m/s^2) sampled at ``fs`` (Hz).
@@ -119,19 +137,19 @@ class SSICov:
             raise OMAError(f"records must be (channels, samples), got shape {y.shape}")
         self._validate(y)
         y, fs = preprocess(y, fs, band_Hz=self.band_Hz, decimate=self.decimate)
-        l = y.shape[0]
-        refs = np.arange(l) if self.refs is None else np.asarray(self.refs)
+        n_ch = y.shape[0]
+        refs = np.arange(n_ch) if self.refs is None else np.asarray(self.refs)
         r_blocks = block_correlations(y, refs, 2 * self.i, self.n_blocks)
         t = toeplitz(r_blocks.mean(axis=0), self.i)
         u, s, _ = np.linalg.svd(t)
         orders = list(range(2, self.max_order + 1, 2))
-        delays = np.zeros(l) if delays_s is None else np.asarray(delays_s, float)
+        delays = np.zeros(n_ch) if delays_s is None else np.asarray(delays_s, float)
         self.fs_ = fs
         self.singular_values_ = s
-        self.poles_ = [self._correct(poles_from_svd(u, s, l, n, fs), delays) for n in orders]
+        self.poles_ = [self._correct(poles_from_svd(u, s, n_ch, n, fs), delays) for n in orders]
         self.stable_ = self._stability()
         self.modes_ = self._select(orders)
-        self._uncertainty(r_blocks, l, delays)
+        self._uncertainty(r_blocks, n_ch, delays)
         return self
 
     @staticmethod
@@ -140,7 +158,9 @@ class SSICov:
 
     def _physical(self, p: Poles) -> np.ndarray:
         lo = self.band_Hz[0] if self.band_Hz else 0.0
-        return (p.zeta > 0) & (p.zeta < self.zeta_max) & (p.f_Hz > lo) & (p.f_Hz < 0.95 * self.fs_ / 2)
+        return (
+            (p.zeta > 0) & (p.zeta < self.zeta_max) & (p.f_Hz > lo) & (p.f_Hz < 0.95 * self.fs_ / 2)
+        )
 
     def _stability(self) -> list[np.ndarray]:
         out = [np.zeros(len(self.poles_[0].lam), bool)]
@@ -153,13 +173,20 @@ class SSICov:
                     continue
                 j = int(np.argmin(df))
                 dz = abs(prev.zeta[j] - cur.zeta[k]) / max(cur.zeta[k], 1e-12)
-                ok[k] = (df[j] < self.f_tol and dz < self.zeta_tol
-                         and mac(prev.shapes[:, j], cur.shapes[:, k]) > self.mac_min)
+                ok[k] = (
+                    df[j] < self.f_tol
+                    and dz < self.zeta_tol
+                    and mac(prev.shapes[:, j], cur.shapes[:, k]) > self.mac_min
+                )
             out.append(ok)
         return out
 
     def _select(self, orders: list[int]) -> list[IdentifiedMode]:
-        items = [(p, k) for p, st in zip(self.poles_, self.stable_, strict=True) for k in np.flatnonzero(st)]
+        items = [
+            (p, k)
+            for p, st in zip(self.poles_, self.stable_, strict=True)
+            for k in np.flatnonzero(st)
+        ]
         if len(items) < 2:
             return []
         f = np.array([p.f_Hz[k] for p, k in items])
@@ -168,7 +195,9 @@ class SSICov:
         d = np.zeros((n, n))
         for a in range(n):
             for b in range(a + 1, n):
-                d[a, b] = d[b, a] = abs(f[a] - f[b]) / max(f[a], f[b]) + (1 - mac(shapes[a], shapes[b]))
+                d[a, b] = d[b, a] = abs(f[a] - f[b]) / max(f[a], f[b]) + (
+                    1 - mac(shapes[a], shapes[b])
+                )
         z = sch.linkage(d[np.triu_indices(n, 1)], method="average")
         labels = sch.fcluster(z, t=0.05, criterion="distance")
         need = self.min_poles or max(2, len(orders) // 3)
@@ -179,25 +208,40 @@ class SSICov:
                 continue
             p, k = max(members, key=lambda pk: pk[0].order)
             phi = p.shapes[:, k]
-            modes.append(IdentifiedMode(
-                f_Hz=float(p.f_Hz[k]), f_std_Hz=float("nan"), zeta=float(p.zeta[k]),
-                zeta_std=float("nan"), shape=real_shape(phi), shape_complex=phi, mpc=mpc(phi),
-                mpd=mpd(phi), n_poles=len(members), order=p.order))
+            modes.append(
+                IdentifiedMode(
+                    f_Hz=float(p.f_Hz[k]),
+                    f_std_Hz=float("nan"),
+                    zeta=float(p.zeta[k]),
+                    zeta_std=float("nan"),
+                    shape=real_shape(phi),
+                    shape_complex=phi,
+                    mpc=mpc(phi),
+                    mpd=mpd(phi),
+                    n_poles=len(members),
+                    order=p.order,
+                )
+            )
         return sorted(modes, key=lambda m: m.f_Hz)
 
-    def _uncertainty(self, r_blocks: np.ndarray, l: int, delays: np.ndarray) -> None:
+    def _uncertainty(self, r_blocks: np.ndarray, n_ch: int, delays: np.ndarray) -> None:
         per_mode: list[list[tuple[float, float]]] = [[] for _ in self.modes_]
         for b in range(len(r_blocks)):
             u, s, _ = np.linalg.svd(toeplitz(r_blocks[b], self.i))
             cache: dict[int, Poles] = {}
             for m, mode in enumerate(self.modes_):
                 if mode.order not in cache:
-                    cache[mode.order] = self._correct(poles_from_svd(u, s, l, mode.order, self.fs_), delays)
+                    cache[mode.order] = self._correct(
+                        poles_from_svd(u, s, n_ch, mode.order, self.fs_), delays
+                    )
                 p = cache[mode.order]
                 if not len(p.lam):
                     continue
-                score = [abs(p.f_Hz[k] - mode.f_Hz) / mode.f_Hz + (1 - mac(p.shapes[:, k], mode.shape_complex))
-                         for k in range(len(p.lam))]
+                score = [
+                    abs(p.f_Hz[k] - mode.f_Hz) / mode.f_Hz
+                    + (1 - mac(p.shapes[:, k], mode.shape_complex))
+                    for k in range(len(p.lam))
+                ]
                 k = int(np.argmin(score))
                 if score[k] < 0.1:
                     per_mode[m].append((p.f_Hz[k], p.zeta[k]))

@@ -21,16 +21,16 @@ class OMAError(ValueError):
 
 
 def block_correlations(y: np.ndarray, refs: np.ndarray, max_lag: int, n_blocks: int) -> np.ndarray:
-    """``(n_blocks, max_lag + 1, l, r)``: per block, ``R_k = E[y_{t+k} y_ref,t^T]``.
+    """``(n_blocks, max_lag + 1, n_ch, r)``: per block, ``R_k = E[y_{t+k} y_ref,t^T]``.
 
     Each block's correlations use its own samples only (the last ``max_lag`` samples of a block
     start lags that end in the next one), so the blocks are independent estimates.
     """
-    l, n = y.shape
+    n_ch, n = y.shape
     size = n // n_blocks
     if size <= 2 * max_lag:
         raise OMAError(f"blocks of {size} samples are too short for lags up to {max_lag}")
-    out = np.empty((n_blocks, max_lag + 1, l, len(refs)))
+    out = np.empty((n_blocks, max_lag + 1, n_ch, len(refs)))
     for b in range(n_blocks):
         seg = y[:, b * size : (b + 1) * size]
         ref = seg[refs]
@@ -41,12 +41,12 @@ def block_correlations(y: np.ndarray, refs: np.ndarray, max_lag: int, n_blocks: 
 
 
 def toeplitz(r: np.ndarray, i: int) -> np.ndarray:
-    """Block Toeplitz ``T_{1|i}``: block (p, q) is ``R_{i + p - q}`` (``li x ri``)."""
-    l, ref = r.shape[1], r.shape[2]
-    t = np.empty((l * i, ref * i))
+    """Block Toeplitz ``T_{1|i}``: block (p, q) is ``R_{i + p - q}`` (``(n_ch i) x (r i)``)."""
+    n_ch, ref = r.shape[1], r.shape[2]
+    t = np.empty((n_ch * i, ref * i))
     for p in range(i):
         for q in range(i):
-            t[p * l : (p + 1) * l, q * ref : (q + 1) * ref] = r[i + p - q]
+            t[p * n_ch : (p + 1) * n_ch, q * ref : (q + 1) * ref] = r[i + p - q]
     return t
 
 
@@ -69,11 +69,11 @@ class Poles:
         return -self.lam.real / np.abs(self.lam)
 
 
-def poles_from_svd(u: np.ndarray, s: np.ndarray, l: int, order: int, fs: float) -> Poles:
+def poles_from_svd(u: np.ndarray, s: np.ndarray, n_ch: int, order: int, fs: float) -> Poles:
     """Poles of one order from the Toeplitz SVD (shift invariance of the observability matrix)."""
     o = u[:, :order] * np.sqrt(s[:order])
-    a = np.linalg.lstsq(o[:-l], o[l:], rcond=None)[0]
-    c = o[:l]
+    a = np.linalg.lstsq(o[:-n_ch], o[n_ch:], rcond=None)[0]
+    c = o[:n_ch]
     mu, psi = np.linalg.eig(a)
     keep = mu.imag > 0  # one of each conjugate pair; real poles are not modes
     lam = np.log(mu[keep]) * fs
@@ -81,7 +81,11 @@ def poles_from_svd(u: np.ndarray, s: np.ndarray, l: int, order: int, fs: float) 
 
 
 def preprocess(
-    y: np.ndarray, fs: float, *, band_Hz: tuple[float, float] | None = (0.3, 40.0), decimate: int = 1
+    y: np.ndarray,
+    fs: float,
+    *,
+    band_Hz: tuple[float, float] | None = (0.3, 40.0),
+    decimate: int = 1,
 ) -> tuple[np.ndarray, float]:
     """Detrend, band-pass (4th-order Butterworth, zero phase) and decimate each channel."""
     y = scipy.signal.detrend(np.asarray(y, dtype=float), axis=1)
@@ -91,8 +95,11 @@ def preprocess(
         if not 0 <= lo < hi:
             raise OMAError(f"band_Hz must be (low, high) with 0 <= low < high, got {band_Hz}")
         hi = min(hi, 0.95 * nyq)
-        sos = (scipy.signal.butter(4, [lo, hi], "bandpass", fs=fs, output="sos") if lo > 0
-               else scipy.signal.butter(4, hi, "lowpass", fs=fs, output="sos"))
+        sos = (
+            scipy.signal.butter(4, [lo, hi], "bandpass", fs=fs, output="sos")
+            if lo > 0
+            else scipy.signal.butter(4, hi, "lowpass", fs=fs, output="sos")
+        )
         y = scipy.signal.sosfiltfilt(sos, y, axis=1)
     if decimate > 1:
         y = scipy.signal.decimate(y, decimate, axis=1, zero_phase=True)

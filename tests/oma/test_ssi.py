@@ -7,8 +7,12 @@ from pipeline.oma.estimator import SSICov, classify
 from pipeline.oma.ssi import OMAError, mac
 from pipeline.synth.ambient import Mode, chain_records
 
-MODES = [Mode("bending", 1, 8.61, 0.012), Mode("torsion", 1, 9.0, 0.015),
-         Mode("torsion", 2, 21.0, 0.015), Mode("bending", 2, 34.44, 0.012)]
+MODES = [
+    Mode("bending", 1, 8.61, 0.012),
+    Mode("torsion", 1, 9.0, 0.015),
+    Mode("torsion", 2, 21.0, 0.015),
+    Mode("bending", 2, 34.44, 0.012),
+]
 X = np.tile(np.linspace(0, 19.85, 7), 2)
 Y = np.repeat([-2.0, 2.0], 7)
 CHAIN = np.repeat([0, 1], 7)
@@ -17,12 +21,24 @@ OFFSET = 0.0015
 
 @pytest.fixture(scope="module")
 def record():
-    return chain_records(MODES, X, Y, 19.85, fs_hz=200.0, n=200 * 1200, offset_s=OFFSET,
-                         chain_of=CHAIN, noise_ms2=2e-5, rng=np.random.default_rng(0))
+    return chain_records(
+        MODES,
+        X,
+        Y,
+        19.85,
+        fs_hz=200.0,
+        n=200 * 1200,
+        offset_s=OFFSET,
+        chain_of=CHAIN,
+        noise_ms2=2e-5,
+        rng=np.random.default_rng(0),
+    )
 
 
 def test_identifies_close_bending_and_torsion_modes(record):
-    est = SSICov(i=15, max_order=30, decimate=2).fit(record, 200.0, delays_s=np.where(CHAIN == 1, OFFSET, 0.0))
+    est = SSICov(i=15, max_order=30, decimate=2).fit(
+        record, 200.0, delays_s=np.where(CHAIN == 1, OFFSET, 0.0)
+    )
     modes = classify(est.modes_, Y)
     assert len(modes) == 4
     for true, m in zip(MODES, modes, strict=True):
@@ -35,7 +51,7 @@ def test_identifies_close_bending_and_torsion_modes(record):
 
 
 def test_bad_records_are_refused_with_the_reason(record):
-    with pytest.raises(OMAError, match="too short|need at least"):
+    with pytest.raises(OMAError, match=r"too short|need at least"):
         SSICov().fit(record[:, :500], 200.0)
     bad = record.copy()
     bad[3] = np.nan
@@ -45,5 +61,7 @@ def test_bad_records_are_refused_with_the_reason(record):
     flat[5] = 1.0
     with pytest.raises(OMAError, match=r"channel\(s\) \[5\] are constant"):
         SSICov().fit(flat, 200.0)
-    with pytest.raises(OMAError, match=r"The 'i' parameter of SSICov must be an int >= 2. Got 1 instead"):
+    with pytest.raises(
+        OMAError, match=r"The 'i' parameter of SSICov must be an int >= 2. Got 1 instead"
+    ):
         SSICov(i=1).fit(record, 200.0)

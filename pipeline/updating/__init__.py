@@ -1,0 +1,1 @@
+"""Deterministic updating of the equivalent Euler-Bernoulli beam."""
