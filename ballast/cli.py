@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import demo, ingest, physics
+from ballast.commands import demo, ingest, oma, physics
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parsers(sub)
     ingest.add_parsers(sub)
+    oma.add_parsers(sub)
     physics.add_parsers(sub)
     return parser
 

@@ -108,7 +108,14 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
         "stage": ["ingest"],
         "status": ["completed"],
         "files": [files],
-        "parameters": [json.dumps({"folder": str(campaign.folder)})],
+        "parameters": [
+            json.dumps(
+                {
+                    "folder": str(campaign.folder),
+                    "manifest": campaign.manifest.model_dump(mode="json"),
+                }
+            )
+        ],
     }
     if not any(r["input_hash"] == campaign.input_hash for r in mine):
         outcome.written["runs"] = store.merge("runs", pa.table(run_row, schema=RESULTS["runs"]))
@@ -128,3 +135,75 @@ def read_stream(store: Store, kind: str, campaign: str, sensor_id: str) -> dict[
         raise KeyError(f"no {kind} samples for sensor {sensor_id!r} of campaign {campaign!r}")
     t = t.sort_by("t_ns")
     return {c: t[c].to_numpy(zero_copy_only=False) for c in ("t_ns", "raw", "value", "status")}
+
+
+class NotInStore(KeyError):
+    """The store has nothing for the campaign asked for."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def latest_ingest(store: Store, campaign: str) -> dict:
+    """The campaign's most recent ingest run row."""
+    rows = [
+        r
+        for r in store.read("runs").to_pylist()
+        if r["campaign"] == campaign and r["stage"] == "ingest"
+    ]
+    if not rows:
+        known = sorted({r["campaign"] for r in store.read("runs").to_pylist()})
+        raise NotInStore(
+            f"campaign {campaign!r} has not been ingested into {store.root} "
+            f"(campaigns there: {known or 'none'}); run ballast ingest first"
+        )
+    return max(rows, key=lambda r: r["created_at"])
+
+
+def campaign_manifest(store: Store, campaign: str):
+    """The manifest of the campaign's latest ingest."""
+    from schemas.campaign import Manifest
+
+    return Manifest.model_validate(
+        json.loads(latest_ingest(store, campaign)["parameters"])["manifest"]
+    )
+
+
+def accel_records(
+    store: Store, campaign: str, sensor_ids: list[str]
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Accelerometer channels as one ``(n_ch, n)`` array on each channel's own sample times.
+
+    Returns ``(y, fs, delays_s)``: channels start within one sample of each other after whole
+    samples are dropped from the early ones; ``delays_s`` is what is left (the sub-sample chain
+    offset, never snapped).
+    """
+    import pyarrow.compute as pc
+
+    t = store.read("accel", filters=pc.field("campaign") == campaign)
+    if t.num_rows == 0:
+        raise NotInStore(f"campaign {campaign!r} has no accelerometer samples in {store.root}")
+    t = t.sort_by([("sensor_id", "ascending"), ("t_ns", "ascending")])
+    sid = t["sensor_id"].to_numpy(zero_copy_only=False)
+    tn = t["t_ns"].to_numpy()
+    val = t["value"].to_numpy()
+    chans = []
+    for k in sensor_ids:
+        rows = np.flatnonzero(sid == k)
+        if not len(rows):
+            raise NotInStore(f"sensor {k!r} of campaign {campaign!r} has no samples")
+        steps = np.diff(tn[rows])
+        if len(np.unique(steps)) > 2 or steps.max() - steps.min() > 1:
+            raise ValueError(
+                f"sensor {k!r} has gaps; identification needs gap-free records "
+                "(cut the record at the gap)"
+            )
+        chans.append((tn[rows], val[rows]))
+    dt_ns = float(np.median(np.diff(chans[0][0])))
+    fs = 1e9 / dt_ns
+    start = max(c[0][0] for c in chans)
+    first = [int(np.searchsorted(c[0], start - dt_ns / 2)) for c in chans]
+    n = min(len(c[0]) - f for c, f in zip(chans, first, strict=True))
+    y = np.array([c[1][f : f + n] for c, f in zip(chans, first, strict=True)])
+    t0 = np.array([c[0][f] for c, f in zip(chans, first, strict=True)], dtype=np.int64)
+    return y, fs, (t0 - t0.min()) / 1e9

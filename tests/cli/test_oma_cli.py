@@ -1,0 +1,79 @@
+"""``ballast oma`` and ``ballast update-beam`` on ../shared/data/sample-campaign (files written by
+an independent FE code) with the paper's SSI parameters."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline.oma.ssi import mac
+from storage.delta import Store
+from tests.conftest import SHARED_DATA
+
+pytestmark = pytest.mark.skipif(
+    not (SHARED_DATA / "sample-campaign").is_dir(),
+    reason=f"shared test data not found at {SHARED_DATA}",
+)
+
+
+def run(*args):
+    r = subprocess.run(
+        [sys.executable, "-m", "ballast", *args], capture_output=True, text=True, timeout=600
+    )
+    return r
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory):
+    store = tmp_path_factory.mktemp("store")
+    assert (
+        run("ingest", str(SHARED_DATA / "sample-campaign"), "--store", str(store)).returncode == 0
+    )
+    r = run("oma", "sample-campaign", "--store", str(store), "--json")
+    assert r.returncode == 0, r.stderr
+    truth = json.loads((SHARED_DATA / "sample-campaign.truth.json").read_text())
+    return store, json.loads(r.stdout), truth
+
+
+def test_truth_modes_within_half_a_percent_and_classified(identified):
+    _, out, truth = identified
+    assert set(out) >= {"campaign", "modes"}
+    modes = out["modes"]
+    assert [m["f_Hz"] for m in modes] == sorted(m["f_Hz"] for m in modes)
+    assert len(modes) == len(truth["modes"]) == 4
+    for t in truth["modes"]:
+        m = min(modes, key=lambda m: abs(m["f_Hz"] - t["f_Hz"]))
+        assert m["f_Hz"] == pytest.approx(t["f_Hz"], rel=5e-3)
+        assert (m["kind"], m["order"]) == (t["kind"], t["order"])
+        ids = sorted(t["shape"])
+        assert (
+            mac(np.array([m["shape"][k] for k in ids]), np.array([t["shape"][k] for k in ids]))
+            > 0.98
+        )
+        assert set(m) >= {"f_Hz", "f_std_Hz", "zeta", "zeta_std", "kind", "order", "mpc", "shape"}
+        assert max(m["shape"].values(), key=abs) == 1.0
+    # the chain offset is corrected before the shapes are formed
+    assert out["chain_delays_s"]["A21"] == pytest.approx(truth["chain_offset_s"])
+
+
+def test_update_beam_and_tables(identified):
+    store, _, truth = identified
+    r = run("update-beam", "sample-campaign", "--store", str(store), "--json", "--modes", "1")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out) >= {"campaign", "EI_Nm2", "EI_std_Nm2", "f_theo_Hz", "mac", "modes_used"}
+    assert out["EI_Nm2"] == pytest.approx(truth["structure"]["EI"], rel=0.01)
+    assert out["f_theo_Hz"][0] == pytest.approx(out["f_exp_Hz"][0], rel=1e-9)
+    assert out["mac"][0] > 0.99
+    s = Store(store)
+    assert s.read("modes").num_rows == 4 and s.read("beam_updates").num_rows == 1
+    assert s.read("poles").num_rows > 20
+    again = run("oma", "sample-campaign", "--store", str(store))
+    assert again.returncode == 0 and s.read("modes").num_rows == 4  # idempotent
+
+
+def test_unknown_campaign_is_a_clear_error(tmp_path):
+    r = run("oma", "nope", "--store", str(tmp_path))
+    assert r.returncode == 2 and "has not been ingested" in r.stderr
