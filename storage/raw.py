@@ -199,7 +199,16 @@ def accel_records(
                 "(cut the record at the gap)"
             )
         chans.append((tn[rows], val[rows]))
-    dt_ns = float(np.median(np.diff(chans[0][0])))
+    steps = {k: float(np.median(np.diff(c[0]))) for k, c in zip(sensor_ids, chans, strict=True)}
+    if len({round(v) for v in steps.values()}) > 1:
+        rates = {k: round(1e9 / v, 6) for k, v in steps.items()}
+        common = max(set(rates.values()), key=list(rates.values()).count)
+        odd = {k: r for k, r in rates.items() if r != common}
+        raise ValueError(
+            f"sensor(s) {sorted(odd)} sample at {sorted(set(odd.values()))} Hz, the others "
+            f"at {common} Hz: resample them or leave them out"
+        )
+    dt_ns = steps[sensor_ids[0]]
     fs = 1e9 / dt_ns
     start = max(c[0][0] for c in chans)
     first = [int(np.searchsorted(c[0], start - dt_ns / 2)) for c in chans]

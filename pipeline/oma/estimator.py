@@ -248,8 +248,10 @@ class SSICov:
         for mode, est in zip(self.modes_, per_mode, strict=True):
             if len(est) >= 3:
                 a = np.array(est)
-                mode.f_std_Hz = float(a[:, 0].std(ddof=1) / np.sqrt(len(a)))
-                mode.zeta_std = float(a[:, 1].std(ddof=1) / np.sqrt(len(a)))
+                # a short block now and then lands far off: a robust (MAD) scale of the blocks
+                scale = 1.4826 * np.median(np.abs(a - np.median(a, axis=0)), axis=0)
+                mode.f_std_Hz = float(scale[0] / np.sqrt(len(a)))
+                mode.zeta_std = float(scale[1] / np.sqrt(len(a)))
 
 
 def classify(modes: list[IdentifiedMode], y_m: np.ndarray) -> list[IdentifiedMode]:

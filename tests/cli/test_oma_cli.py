@@ -12,7 +12,7 @@ from pipeline.oma.ssi import mac
 from storage.delta import Store
 from tests.conftest import SHARED_DATA
 
-pytestmark = pytest.mark.skipif(
+needs_sample = pytest.mark.skipif(
     not (SHARED_DATA / "sample-campaign").is_dir(),
     reason=f"shared test data not found at {SHARED_DATA}",
 )
@@ -37,6 +37,7 @@ def identified(tmp_path_factory):
     return store, json.loads(r.stdout), truth
 
 
+@needs_sample
 def test_truth_modes_within_half_a_percent_and_classified(identified):
     _, out, truth = identified
     assert set(out) >= {"campaign", "modes"}
@@ -58,6 +59,7 @@ def test_truth_modes_within_half_a_percent_and_classified(identified):
     assert out["chain_delays_s"]["A21"] == pytest.approx(truth["chain_offset_s"])
 
 
+@needs_sample
 def test_update_beam_and_tables(identified):
     store, _, truth = identified
     r = run("update-beam", "sample-campaign", "--store", str(store), "--json", "--modes", "1")
@@ -77,3 +79,36 @@ def test_update_beam_and_tables(identified):
 def test_unknown_campaign_is_a_clear_error(tmp_path):
     r = run("oma", "nope", "--store", str(tmp_path))
     assert r.returncode == 2 and "has not been ingested" in r.stderr
+
+
+def test_rate_mismatch_and_short_record_are_refused(tiny_campaign, tmp_path):
+    from pipeline.synth.formats import write_miniseed
+
+    counts = np.random.default_rng(0).integers(-2000, 2000, 4000).astype(np.int32)
+    write_miniseed(
+        tiny_campaign / "accel" / "C2.mseed",
+        [("XX.C2.01.HNZ", 1_620_802_800_001_500_000, 199.99, counts)],
+    )
+    store = tmp_path / "s"
+    assert run("ingest", str(tiny_campaign), "--store", str(store)).returncode == 0
+    r = run("oma", "tiny", "--store", str(store))
+    assert (
+        r.returncode == 2
+        and "sensor(s) ['A2'] sample at [199.99] Hz, the others at 200.0 Hz" in r.stderr
+    )
+    write_miniseed(
+        tiny_campaign / "accel" / "C2.mseed",
+        [("XX.C2.01.HNZ", 1_620_802_800_001_500_000, 200.0, counts)],
+    )
+    assert run("ingest", str(tiny_campaign), "--store", str(store)).returncode == 0
+    r = run("oma", "tiny", "--store", str(store))
+    assert (
+        r.returncode == 2
+        and "The 'max_order' parameter of SSICov must be <= n_ch * i = 14" in r.stderr
+    )
+    r = run("oma", "tiny", "--store", str(store), "--order", "10")
+    assert (
+        r.returncode == 2
+        and "the record has 4000 samples" in r.stderr
+        and "need at least" in r.stderr
+    )
