@@ -27,8 +27,12 @@ from pipeline.oma.estimator import SSICov
 from pipeline.oma.ssi import mac
 from pipeline.synth.ambient import Mode, chain_records
 
-MODES = [Mode("bending", 1, 8.61, 0.012), Mode("torsion", 1, 9.0, 0.015),
-         Mode("torsion", 2, 21.0, 0.015), Mode("bending", 2, 34.44, 0.012)]
+MODES = [
+    Mode("bending", 1, 8.61, 0.012),
+    Mode("torsion", 1, 9.0, 0.015),
+    Mode("torsion", 2, 21.0, 0.015),
+    Mode("bending", 2, 34.44, 0.012),
+]
 X = np.tile(np.linspace(0, 19.85, 7), 2)
 Y = np.repeat([-2.0, 2.0], 7)
 
@@ -52,24 +56,38 @@ def pyoma(y, fs, i, order, dec, band, sel):
     from pyoma2.algorithms import SSI, SSIRunParams
     from pyoma2.setup import SingleSetup
 
-    y2 = scipy.signal.sosfiltfilt(scipy.signal.butter(4, band, "bandpass", fs=fs, output="sos"), y, axis=1)
+    y2 = scipy.signal.sosfiltfilt(
+        scipy.signal.butter(4, band, "bandpass", fs=fs, output="sos"), y, axis=1
+    )
     ss = SingleSetup(y2.T.copy(), fs)
     if dec > 1:
         ss.decimate_data(q=dec)
-    alg = SSI(name="ssi", run_params=SSIRunParams(br=i, method="cov", ordmax=order, step=2,
-                                                  calc_unc=True, nb=70))
+    alg = SSI(
+        name="ssi",
+        run_params=SSIRunParams(br=i, method="cov", ordmax=order, step=2, calc_unc=True, nb=70),
+    )
     ss.add_algorithms(alg)
     ss.run_all()
     ss.mpe("ssi", sel_freq=list(sel), order_in=order)
     r = alg.result
-    return [(float(f), float(x), np.asarray(p), float(s)) for f, x, p, s in
-            zip(r.Fn, r.Xi, np.asarray(r.Phi).T, r.Fn_std if r.Fn_std is not None else [np.nan] * len(r.Fn), strict=False)]
+    return [
+        (float(f), float(x), np.asarray(p), float(s))
+        for f, x, p, s in zip(
+            r.Fn,
+            r.Xi,
+            np.asarray(r.Phi).T,
+            r.Fn_std if r.Fn_std is not None else [np.nan] * len(r.Fn),
+            strict=False,
+        )
+    ]
 
 
 def koma_run(y, fs, i, order, dec, band, sel):
     import koma.oma as ko
 
-    y2 = scipy.signal.sosfiltfilt(scipy.signal.butter(4, band, "bandpass", fs=fs, output="sos"), y, axis=1)
+    y2 = scipy.signal.sosfiltfilt(
+        scipy.signal.butter(4, band, "bandpass", fs=fs, output="sos"), y, axis=1
+    )
     if dec > 1:
         y2 = scipy.signal.decimate(y2, dec, axis=1, zero_phase=True)
     lam, phi, orders = ko.covssi(y2.T, fs / dec, i, list(range(2, order + 1, 2)), showinfo=False)
@@ -91,9 +109,16 @@ def compare(name, res, truth):
             rows.append(None)
             continue
         f, z, shape, std = min(res, key=lambda r: abs(r[0] - t_f))
-        rows.append({"f_Hz": f, "f_err": f / t_f - 1, "zeta": z,
-                     "zeta_err": (z / t_z - 1) if t_z else None,
-                     "mac": mac(shape, t_shape) if t_shape is not None else None, "f_std_Hz": std})
+        rows.append(
+            {
+                "f_Hz": f,
+                "f_err": f / t_f - 1,
+                "zeta": z,
+                "zeta_err": (z / t_z - 1) if t_z else None,
+                "mac": mac(shape, t_shape) if t_shape is not None else None,
+                "f_std_Hz": std,
+            }
+        )
     return rows
 
 
@@ -101,23 +126,49 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    rec = chain_records(MODES, X, Y, 19.85, fs_hz=200.0, n=200 * 1200, offset_s=0.0, chain_of=np.repeat([0, 1], 7),
-                        noise_ms2=2e-5, rng=np.random.default_rng(5))
+    rec = chain_records(
+        MODES,
+        X,
+        Y,
+        19.85,
+        fs_hz=200.0,
+        n=200 * 1200,
+        offset_s=0.0,
+        chain_of=np.repeat([0, 1], 7),
+        noise_ms2=2e-5,
+        rng=np.random.default_rng(5),
+    )
     truth = [(m.f_Hz, m.zeta, m.shape(X, Y, 19.85)) for m in MODES]
     cases = {"synthetic": (rec, 200.0, 15, 30, 2, (0.3, 40.0), truth)}
-    pal = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "palisaden" / "Palisaden_dataset.npy"
+    pal = (
+        Path(__file__).resolve().parents[1].parent
+        / "shared"
+        / "data"
+        / "palisaden"
+        / "Palisaden_dataset.npy"
+    )
     if pal.exists():
-        cases["palisaden"] = (np.load(pal).T, 100.0, 30, 30, 5, (0.1, 8.0),
-                              [(1.882, 0.015, None), (2.421, 0.015, None), (2.689, 0.015, None)])
+        cases["palisaden"] = (
+            np.load(pal).T,
+            100.0,
+            30,
+            30,
+            5,
+            (0.1, 8.0),
+            [(1.882, 0.015, None), (2.421, 0.015, None), (2.689, 0.015, None)],
+        )
     report = {}
     for name, (y, fs, i, order, dec, band, tr) in cases.items():
         sel = [t[0] for t in tr]
         row = {}
-        for tool, fn in (("ballast", lambda: ours(y, fs, i, order, dec, band)),
-                         ("pyoma2", lambda: pyoma(y, fs, i, order, dec, band, sel)),
-                         ("koma", lambda: koma_run(y, fs, i, order, dec, band, sel))):
+        common = (y, fs, i, order, dec, band)
+        for tool, fn, extra in (
+            ("ballast", ours, ()),
+            ("pyoma2", pyoma, (sel,)),
+            ("koma", koma_run, (sel,)),
+        ):
             try:
-                res, dt, mem = timed(fn)
+                res, dt, mem = timed(lambda fn=fn, extra=extra: fn(*common, *extra))
                 row[tool] = {"s": dt, "peak_MiB": mem, "modes": compare(tool, res, tr)}
             except Exception as exc:  # a peer that fails is reported, not hidden
                 row[tool] = {"error": repr(exc)[:300]}
@@ -134,9 +185,14 @@ def main() -> None:
             if "error" in r:
                 print(f"  {tool:<8} failed: {r['error']}")
                 continue
-            desc = "; ".join("-" if m is None else f"{m['f_Hz']:.4f} Hz ({100 * m['f_err']:+.2f} %) "
-                             f"z {100 * m['zeta']:.2f} %" + (f" MAC {m['mac']:.3f}" if m["mac"] is not None else "")
-                             for m in r["modes"])
+            desc = "; ".join(
+                "-"
+                if m is None
+                else f"{m['f_Hz']:.4f} Hz ({100 * m['f_err']:+.2f} %) "
+                f"z {100 * m['zeta']:.2f} %"
+                + (f" MAC {m['mac']:.3f}" if m["mac"] is not None else "")
+                for m in r["modes"]
+            )
             print(f"  {tool:<8} {r['s']:7.2f} s  {r['peak_MiB']:7.1f} MiB  {desc}")
         if "speedup_vs_pyoma2" in row:
             print(f"  speedup vs pyOMA2: {row['speedup_vs_pyoma2']:.1f}x")

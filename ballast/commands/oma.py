@@ -107,6 +107,7 @@ def cmd_oma(args: argparse.Namespace) -> int:
                 "campaign": args.campaign,
                 "modes": modes,
                 "settings": result.settings,
+                "mac_matrix": result.mac_matrix(),
                 "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
                 "figure": str(fig),
             }

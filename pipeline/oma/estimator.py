@@ -70,6 +70,8 @@ class SSICov:
         Stability between consecutive orders: relative frequency and damping change, MAC.
     zeta_max : float
         Poles damped more than this are not physical.
+    mpc_min : float
+        Poles whose shape's modal phase collinearity is below this are not physical.
     min_poles : int
         Stable poles a cluster needs to be a mode (default: a third of the orders).
     """
@@ -86,6 +88,7 @@ class SSICov:
         zeta_tol: float = 0.05,
         mac_min: float = 0.98,
         zeta_max: float = 0.2,
+        mpc_min: float = 0.5,
         min_poles: int | None = None,
     ) -> None:
         self.i = i
@@ -98,6 +101,7 @@ class SSICov:
         self.zeta_tol = zeta_tol
         self.mac_min = mac_min
         self.zeta_max = zeta_max
+        self.mpc_min = mpc_min
         self.min_poles = min_poles
 
     def _validate(self, y: np.ndarray) -> None:

@@ -35,6 +35,12 @@ class OMAResult:
             for m in self.modes
         ]
 
+    def mac_matrix(self) -> list[list[float]]:
+        """MAC between every pair of identified modes (ones on the diagonal)."""
+        from pipeline.oma.ssi import mac
+
+        return [[mac(a.shape_complex, b.shape_complex) for b in self.modes] for a in self.modes]
+
     def pole_rows(self) -> list[dict[str, object]]:
         """Every pole of the diagram with its stability (the ``poles`` table)."""
         rows = []

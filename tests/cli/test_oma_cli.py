@@ -55,6 +55,9 @@ def test_truth_modes_within_half_a_percent_and_classified(identified):
         )
         assert set(m) >= {"f_Hz", "f_std_Hz", "zeta", "zeta_std", "kind", "order", "mpc", "shape"}
         assert max(m["shape"].values(), key=abs) == 1.0
+    macs = np.array(out["mac_matrix"])
+    np.testing.assert_allclose(np.diag(macs), 1.0)
+    assert macs[0, 1] < 0.05  # the close bending-torsion pair is two modes, nearly orthogonal
     # the chain offset is corrected before the shapes are formed
     assert out["chain_delays_s"]["A21"] == pytest.approx(truth["chain_offset_s"])
 
