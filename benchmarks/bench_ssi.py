@@ -168,7 +168,7 @@ def main() -> None:
             ("koma", koma_run, (sel,)),
         ):
             try:
-                res, dt, mem = timed(lambda fn=fn, extra=extra: fn(*common, *extra))
+                res, dt, mem = timed(lambda fn=fn, args=(*common, *extra): fn(*args))
                 row[tool] = {"s": dt, "peak_MiB": mem, "modes": compare(tool, res, tr)}
             except Exception as exc:  # a peer that fails is reported, not hidden
                 row[tool] = {"error": repr(exc)[:300]}
