@@ -137,4 +137,5 @@ def test_fuzz_mutated_captures(data):
         cap = parse_cbox(bytes(blob[:cut]), 2)
     except IngestError:
         return
-    assert len(cap.counters) == len(cap.frames) <= 40 + 8
+    # a mutated frame count may swallow the following packets' bytes as frames, no more
+    assert len(cap.counters) == len(cap.frames) <= cut // 8
