@@ -23,7 +23,7 @@ from pydantic import (
     field_validator,
 )
 
-ID_PATTERN = r"^[A-Za-z0-9._-]+$"
+ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 NSLC_PATTERN = r"^[A-Za-z0-9]{0,2}\.[A-Za-z0-9]{1,5}\.[A-Za-z0-9-]{0,2}\.[A-Za-z0-9]{3}$"
 #: optoNCDT 1420 measuring ranges (mm).
 ILD1420_RANGES_MM = (10, 25, 50, 100, 200, 500)
@@ -49,7 +49,7 @@ class CampaignInfo(_Strict):
     def _known_zone(cls, v: str) -> str:
         try:
             ZoneInfo(v)
-        except (ZoneInfoNotFoundError, ValueError):
+        except (ZoneInfoNotFoundError, ValueError, OSError):
             raise ValueError(f"an IANA time zone such as 'Europe/Rome', got {v!r}") from None
         return v
 

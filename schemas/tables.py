@@ -108,7 +108,7 @@ RESULTS = {
 }
 
 KEYS = {
-    "qa": ["campaign", "input_hash", "stream", "check"],
+    "qa": ["campaign", "input_hash", "stream", "check", "message"],
     "runs": ["run_id", "stage"],
     "poles": ["campaign", "input_hash", "order", "f_Hz"],
     "modes": ["campaign", "input_hash", "mode_id"],

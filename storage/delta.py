@@ -22,6 +22,11 @@ from schemas.tables import KEYS, RESULTS, SAMPLES
 TABLES = {**RESULTS, "accel": SAMPLES, "laser": SAMPLES}
 
 
+def _row_key(row: dict, columns: list[str]) -> tuple:
+    """A row's content as a hashable tuple in which NaN equals NaN."""
+    return tuple("NaN" if isinstance(v, float) and v != v else v for v in (row[c] for c in columns))
+
+
 def default_root() -> Path:
     """``$BALLAST_STORE`` or ``./ballast-store``."""
     return Path(os.environ.get("BALLAST_STORE", "ballast-store"))
@@ -114,6 +119,19 @@ class Store:
         )
         return True
 
+    def delete_campaign(self, table: str, campaign: str) -> bool:
+        """Remove a campaign's rows in one commit; False (nothing committed) if it had none."""
+        dt = self.table(table)
+        if (
+            dt is None
+            or not self.dataset(table)
+            .to_table(columns=["campaign"], filter=pc.field("campaign") == campaign)
+            .num_rows
+        ):
+            return False
+        dt.delete(predicate=f"campaign = '{campaign}'")
+        return True
+
     def merge(self, table: str, rows: pa.Table) -> int:
         """Insert rows whose natural key is new, update those whose content changed.
 
@@ -130,11 +148,11 @@ class Store:
         existing = self.dataset(table).to_table()
         content = [n for n in schema.names if n not in ("run_id", "created_at")]
         if existing.num_rows:
-            old = {tuple(r[c] for c in content) for r in existing.select(content).to_pylist()}
+            old = {_row_key(r, content) for r in existing.select(content).to_pylist()}
             fresh = [
                 i
                 for i, r in enumerate(rows.select(content).to_pylist())
-                if tuple(r[c] for c in content) not in old
+                if _row_key(r, content) not in old
             ]
             if not fresh:
                 return 0

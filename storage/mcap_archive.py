@@ -88,6 +88,22 @@ def _remove_stale(path: Path) -> None:
             continue
 
 
+def _add_samples(w: BulkWriter, streams, channels: list[int]) -> None:
+    """Every sample of every stream, in time order, one message each."""
+    t_all = np.concatenate([s.t_ns for s in streams])
+    order = np.argsort(t_all, kind="stable")
+    which = np.concatenate(
+        [np.full(len(s), c, np.uint16) for s, c in zip(streams, channels, strict=True)]
+    )
+    payload = encode_fixed(
+        t_all,
+        np.concatenate([s.raw for s in streams]),
+        np.concatenate([s.value for s in streams]),
+    )
+    tails, tail_of = encode_status(np.concatenate([s.status for s in streams]))
+    w.add_messages(which[order], t_all[order], payload[order], tails, tail_of[order])
+
+
 def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
     """Write the campaign's MCAP archive unless it exists; returns (path, written)."""
     path = archive_path(root, campaign)
@@ -120,21 +136,9 @@ def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
                     },
                 }
                 channels.append(w.register_channel(topic, "protobuf", schema_id, meta))
-            t_all = np.concatenate([s.t_ns for s in campaign.streams])
-            order = np.argsort(t_all, kind="stable")
-            which = np.concatenate(
-                [
-                    np.full(len(s), c, np.uint16)
-                    for s, c in zip(campaign.streams, channels, strict=True)
-                ]
-            )
-            payload = encode_fixed(
-                t_all,
-                np.concatenate([s.raw for s in campaign.streams]),
-                np.concatenate([s.value for s in campaign.streams]),
-            )
-            tails, tail_of = encode_status(np.concatenate([s.status for s in campaign.streams]))
-            w.add_messages(which[order], t_all[order], payload[order], tails, tail_of[order])
+            streams = campaign.streams or []
+            if streams:
+                _add_samples(w, streams, channels)
             manifest = (campaign.folder / "campaign.toml").read_bytes()
             w.add_attachment(now, now, "campaign.toml", "application/toml", manifest)
             for p in campaign.manifest.passages:
@@ -151,6 +155,8 @@ def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
                             side.read_bytes(),
                         )
             w.finish()
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     finally:
         if tmp.exists():

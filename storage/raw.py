@@ -93,6 +93,8 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
             outcome.written[kind] = (
                 table.num_rows if store.replace_campaign(kind, campaign.id, table) else 0
             )
+        elif store.delete_campaign(kind, campaign.id):  # the campaign no longer has such data
+            outcome.written[kind] = 0
     qa = [f.as_dict() for f in campaign.findings]
     qa_rows = {
         **_provenance(len(qa), run_id, campaign, now),

@@ -10,6 +10,8 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from pipeline.ingest.cbox import read_cbox
 from pipeline.ingest.channels import read_obspy_channels, read_saf
 from pipeline.ingest.miniseed import read_miniseed
@@ -93,6 +95,66 @@ def _window_findings(passage, rel: str, streams: list[Stream]) -> list[Finding]:
     ]
 
 
+def _merge_duplicates(streams: list[Stream]) -> tuple[list[Stream], list[Finding]]:
+    """One stream per accelerometer id across files: samples at the same time must be
+    identical (merged), a difference is an error."""
+    out: list[Stream] = []
+    findings: list[Finding] = []
+    by_id: dict[str, list[Stream]] = {}
+    for s in streams:
+        if s.kind == "accel":
+            by_id.setdefault(s.stream_id, []).append(s)
+        else:
+            out.append(s)
+    for sid, group in by_id.items():
+        if len(group) == 1:
+            out.append(group[0])
+            continue
+        if len({s.fs_hz for s in group}) > 1:
+            raise IngestError(f"{sid}: recorded in {[s.source for s in group]} at different rates")
+        t = np.concatenate([s.t_ns for s in group])
+        order = np.argsort(t, kind="stable")
+        t = t[order]
+        raw = np.concatenate([s.raw for s in group])[order]
+        value = np.concatenate([s.value for s in group])[order]
+        half = 0.5e9 / group[0].fs_hz
+        same = np.flatnonzero(np.diff(t) <= half)
+        if np.any(raw[same] != raw[same + 1]):
+            k = same[np.flatnonzero(raw[same] != raw[same + 1])[0]]
+            raise IngestError(
+                f"{sid}: {[s.source for s in group]} disagree at "
+                f"{np.datetime64(int(t[k]), 'ns')} (conflicting overlap across files)"
+            )
+        keep = np.ones(len(t), bool)
+        keep[same + 1] = False
+        base = group[0]
+        merged = Stream(
+            sid,
+            base.sensor_id,
+            "accel",
+            t[keep],
+            raw[keep],
+            value[keep],
+            np.full(int(keep.sum()), "ok", dtype=object),
+            base.unit,
+            base.fs_hz,
+            " + ".join(s.source for s in group),
+            dict(base.meta),
+        )
+        out.append(merged)
+        findings.append(
+            Finding(
+                sid,
+                "overlap",
+                float(len(same)),
+                "samples",
+                "info",
+                f"{len(same)} samples recorded in {len(group)} files were identical and merged",
+            )
+        )
+    return out, findings
+
+
 def read_campaign(folder: str | Path, progress=None) -> Campaign:
     """Read and check every file of a campaign folder.
 
@@ -168,6 +230,8 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
                 take(rel, kind, read_obspy_channels(path, by_file[rel], rel=rel))
         else:
             take(rel, "miniseed", read_miniseed(path, sensors, rel=rel))
+    streams, dup_findings = _merge_duplicates(streams)
+    findings.extend(dup_findings)
     named = {Path(a.file).as_posix() for a in manifest.accelerometers if a.file is not None}
     absent = sorted(named - {p.relative_to(folder).as_posix() for p in accel_files})
     if absent:
@@ -185,6 +249,7 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
         silent = [x.id for x in manifest.lasers if x.id not in have]
         if silent:
             raise IngestError(f"campaign.toml: lasers {silent} have no data in any laser file")
+    files.append(FileInfo("campaign.toml", sha256_file(folder / "campaign.toml"), "manifest", 0))
     findings.extend(rate_findings(streams, "accel"))
     findings.extend(chain_offsets(streams))
     return Campaign(folder, manifest, streams, findings, files)

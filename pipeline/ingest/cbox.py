@@ -111,6 +111,8 @@ def parse_cbox(
             skipped.append((pos, n - pos))
             break
         if start + HEADER.size > n:
+            if start > pos:
+                skipped.append((pos, start - pos))
             truncated = (start, start + HEADER.size - n)
             break
         fields = HEADER.unpack_from(data, start)
@@ -192,8 +194,9 @@ def parse_utc_ns(text: str, where: str) -> int:
         raise IngestError(f"{where}: expected an ISO 8601 time string, got {text!r}")
     s = text.strip().replace("Z", "+00:00")
     frac_ns = 0
-    if "." in s:
-        head, rest = s.split(".", 1)
+    sep = "." if "." in s else "," if "," in s else None
+    if sep:
+        head, rest = s.split(sep, 1)
         n_digits = len(rest) - len(rest.lstrip("0123456789"))
         digits, zone = rest[:n_digits], rest[n_digits:]
         frac_ns = int((digits + "000000000")[:9])
@@ -232,9 +235,19 @@ def read_sidecar(path: Path) -> Sidecar:
     if isinstance(c0, bool) or not isinstance(c0, int) or not 0 <= c0 < 2**32:
         raise IngestError(f"{path}: counter0: expected a uint32 counter, got {c0!r}")
     ranges = {}
-    for name, info in (d.get("sensors") or {}).items():
+    sensors = d.get("sensors") or {}
+    if not isinstance(sensors, dict):
+        raise IngestError(
+            f"{path}: sensors: expected an object like {{'S1': {{'range_mm': 50}}}}, "
+            f"got {type(sensors).__name__}"
+        )
+    for name, info in sensors.items():
         r = info.get("range_mm") if isinstance(info, dict) else None
         if r is not None:
+            if isinstance(r, bool) or not isinstance(r, int | float):
+                raise IngestError(
+                    f"{path}: sensors.{name}.range_mm: expected a number of mm, got {r!r}"
+                )
             ranges[name] = float(r)
     return Sidecar(
         tuple(values), float(fs), parse_utc_ns(d["t0_utc"], f"{path}: t0_utc"), c0, ranges
@@ -346,9 +359,18 @@ def read_cbox(
                 f"{bpf} bytes per frame ({bpf // 4} values)"
             )
     cap = parse_cbox(data, len(sc.values), source=rel)
-    rel_counter = cap.counters - sc.counter0
+    first = (int(cap.counters[0]) - sc.counter0 + 2**31) % 2**32 - 2**31  # signed, modulo 2^32
+    rel_counter = first + (cap.counters - cap.counters[0])
     t_ns = sample_times_ns(sc.t0_ns, sc.fs_hz, rel_counter)
     findings = capture_findings(cap, rel, sc.fs_hz)
+    orphan = [
+        v for v in sc.values if v.startswith("S") and v[1:].isdigit() and int(v[1:]) not in lasers
+    ]
+    if orphan:
+        raise IngestError(
+            f"{sidecar_path.name}: values {orphan} have no laser in campaign.toml "
+            "(add [[lasers]] with that channel)"
+        )
     streams = []
     for channel, (sensor_id, range_mm) in sorted(lasers.items()):
         name = f"S{channel}"

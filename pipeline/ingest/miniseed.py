@@ -63,7 +63,7 @@ def record_headers(data: bytes, source: str) -> list[RecordHeader]:
         reclen = None
         b = first_blockette
         seen = 0
-        while b and b + 4 <= n - pos and seen < 16:
+        while b and pos + b + 8 <= n and seen < 16:
             btype, nxt = struct.unpack_from(order + "HH", data, pos + b)
             if btype == 1000:
                 reclen = 2 ** data[pos + b + 6]
@@ -72,6 +72,11 @@ def record_headers(data: bytes, source: str) -> list[RecordHeader]:
             b, seen = nxt, seen + 1
         if reclen is None:
             raise IngestError(f"{source}: byte offset {pos}: record without blockette 1000")
+        if pos + reclen > n:
+            raise IngestError(
+                f"{source}: byte offset {pos}: the last record is cut short "
+                f"({n - pos} of {reclen} bytes)"
+            )
         activity = head[36]
         start = _btime_ns(year, day, hour, minute, sec, tenth)
         if not activity & 0x02:  # time correction not yet applied
@@ -85,37 +90,44 @@ def record_headers(data: bytes, source: str) -> list[RecordHeader]:
     return out
 
 
-def _join(traces, fs: float, nslc: str, rel: str):
-    """Join one id's segments: (t_ns, counts, gaps, merged overlaps)."""
-    traces = sorted(traces, key=lambda tr: tr.stats.starttime.ns)
+def join_segments(segments, fs: float, nslc: str, rel: str):
+    """Join ``(t0_ns, samples)`` segments of one id on one time axis.
+
+    Returns ``(t_ns, samples, gaps, merged)``: samples whose times coincide (within half a
+    sample) with earlier ones must be identical and are merged; a difference is an error; a
+    time with no sample is a gap, left empty.
+    """
     step = 1e9 / fs
-    times, values = [], []
+    times: list[np.ndarray] = []
+    values: list[np.ndarray] = []
     gaps, merged = [], 0
-    end_ns = None
-    for tr in traces:
-        t0 = tr.stats.starttime.ns
-        data = np.asarray(tr.data)
-        if end_ns is not None:
-            lag = (t0 - end_ns) / step  # in samples, 0 for a seamless continuation
-            if lag > 0.5:
-                gaps.append((end_ns, round(lag)))
-            elif lag < -0.5:
-                n_over = round(-lag)
-                prev = values[-1][-n_over:] if n_over <= len(values[-1]) else None
-                here = data[:n_over]
-                if prev is None or len(here) < n_over or not np.array_equal(prev, here):
-                    t = np.datetime64(int(t0), "ns")
+    for t0, data in sorted(segments, key=lambda s: s[0]):
+        data = np.asarray(data)
+        t = sample_times_ns(int(t0), fs, len(data))
+        if times:
+            prev_t = np.concatenate(times)
+            prev_v = np.concatenate(values)
+            end = prev_t[-1]
+            over = t <= end + step / 2
+            if over.any():
+                idx = np.searchsorted(prev_t, t[over] - step / 2)
+                idx = np.minimum(idx, len(prev_t) - 1)
+                hit = np.abs(prev_t[idx] - t[over]) <= step / 2
+                if not hit.all() or not np.array_equal(prev_v[idx], data[over]):
+                    at = np.datetime64(int(t[over][0]), "ns")
                     raise IngestError(
-                        f"{rel}: {nslc}: overlap of {n_over} samples at {t} whose values differ "
-                        "from the earlier record (conflicting overlap)"
+                        f"{rel}: {nslc}: overlap of {int(over.sum())} samples at {at} whose "
+                        "values differ from the earlier record (conflicting overlap)"
                     )
-                data = data[n_over:]
-                t0 = int(t0 + round(n_over * step))
-                merged += n_over
-        if len(data):
-            times.append(sample_times_ns(t0, fs, len(data)))
+                merged += int(over.sum())
+                t, data = t[~over], data[~over]
+            if len(t):
+                lag = (t[0] - end) / step - 1
+                if lag > 0.5:
+                    gaps.append((int(end + round(step)), round(lag)))
+        if len(t):
+            times.append(t)
             values.append(data)
-            end_ns = int(times[-1][-1] + round(step))
     return np.concatenate(times), np.concatenate(values), gaps, merged
 
 
@@ -172,7 +184,9 @@ def read_miniseed(
         if len(rates) > 1:
             raise IngestError(f"{rel}: {nslc}: segments at different rates {sorted(rates)} Hz")
         fs = rates.pop()
-        t_ns, counts, gaps, merged = _join(traces, fs, nslc, rel)
+        t_ns, counts, gaps, merged = join_segments(
+            [(tr.stats.starttime.ns, tr.data) for tr in traces], fs, nslc, rel
+        )
         sensor_id, sensitivity = sensors[nslc]
         for at, n_missing in gaps:
             findings.append(

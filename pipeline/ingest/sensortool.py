@@ -19,7 +19,7 @@ from zoneinfo import ZoneInfo
 import numpy as np
 
 from pipeline.ingest.cbox import parse_utc_ns
-from pipeline.ingest.optoncdt import mm_to_code
+from pipeline.ingest.optoncdt import ERRORS, FIRST_ERROR, RESERVE_MAX, mm_to_code
 from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, sample_times_ns
 
 EPOCH = "epoch time (ms)"
@@ -46,7 +46,11 @@ def _rate(preamble: list[str]) -> float | None:
     for line in preamble:
         m = re.match(r"\s*measuring rate\s*[;\t]\s*([\d.,]+)\s*(k?)hz", line, re.IGNORECASE)
         if m:
-            return float(m.group(1).replace(",", ".")) * (1000.0 if m.group(2) else 1.0)
+            try:
+                rate = float(m.group(1).replace(",", ".")) * (1000.0 if m.group(2) else 1.0)
+            except ValueError:
+                return None
+            return rate if rate > 0 else None
     return None
 
 
@@ -99,7 +103,7 @@ def read_sensortool(
         raise IngestError(f"{rel}: no header row with an 'Epoch time (ms)' column")
     header = lines[header_at]
     sep = "\t" if "\t" in header else ";"
-    names = [c.strip().lower() for c in header.split(sep)]
+    names = [c.strip().strip('"').strip().lower() for c in header.split(sep)]
     epoch_col = names.index(EPOCH)
     dist_cols = {int(m.group(1)): i for i, n in enumerate(names) if (m := DISTANCE.match(n))}
     local_col = next(
@@ -117,8 +121,9 @@ def read_sensortool(
                 f"{rel}: line {header_at + 2 + k}: {len(c)} cells, the header has {len(names)}"
             )
     # decimal comma: a ';' file whose numbers use ','; tab files may use either
-    sample = cells[0][epoch_col].strip()
-    decimal_comma = "," in sample and "." not in sample
+    numeric_cols = [epoch_col, *dist_cols.values()]
+    seen = "".join(c[j] for c in cells[:200] for j in numeric_cols)
+    decimal_comma = sep != "," and "," in seen and "." not in seen
     epoch = np.empty(len(cells))
     for k, c in enumerate(cells):
         v = _number(c[epoch_col], decimal_comma)
@@ -132,7 +137,13 @@ def read_sensortool(
     fs = _rate(preamble)
     findings: list[Finding] = []
     if fs is None:
-        fs = 1e3 / float(np.median(np.diff(epoch)))
+        step = float(np.median(np.diff(epoch))) if len(epoch) > 1 else 0.0
+        if not step > 0:
+            raise IngestError(
+                f"{rel}: no measuring rate in the preamble and the epoch column does "
+                "not advance: the rate cannot be determined"
+            )
+        fs = 1e3 / step
         findings.append(
             Finding(
                 rel,
@@ -144,7 +155,8 @@ def read_sensortool(
             )
         )
     n = np.arange(len(epoch))
-    t0_ns = round(float(np.median(epoch * 1e6 - n * 1e9 / fs)))
+    base_ms = round(float(epoch[0]))  # keep the big number out of float arithmetic
+    t0_ns = base_ms * 1_000_000 + round(float(np.median((epoch - base_ms) - n * 1e3 / fs)) * 1e6)
     t_ns = sample_times_ns(t0_ns, fs, len(epoch))
     jitter = (epoch * 1e6 - t_ns) / 1e6
     findings.append(
@@ -170,6 +182,12 @@ def read_sensortool(
             )
         )
     findings.extend(_check_local_times(rel, cells, local_col, preamble, t_ns, timezone))
+    orphan = sorted(set(dist_cols) - set(lasers))
+    if orphan:
+        raise IngestError(
+            f"{rel}: column(s) {[f'Distance{c} (mm)' for c in orphan]} have no laser in "
+            "campaign.toml (add [[lasers]] with that channel)"
+        )
     streams = []
     for channel, (sensor_id, range_mm) in sorted(lasers.items()):
         if channel not in dist_cols:
@@ -194,6 +212,16 @@ def read_sensortool(
             else:
                 status[k] = "not_numeric"
         code = mm_to_code(d_mm, float(range_mm))
+        beyond = np.isfinite(code) & (code > RESERVE_MAX)
+        for k in np.flatnonzero(beyond):
+            v = d_mm[k]
+            status[k] = (
+                ERRORS.get(int(v), f"error_{int(v)}")
+                if v == int(v) and v >= FIRST_ERROR
+                else "out_of_range"
+            )
+        d_mm[beyond] = np.nan
+        code[beyond] = np.nan
         raw = np.where(np.isfinite(code), np.rint(np.nan_to_num(code)), -1).astype(np.int64)
         off_grid = np.isfinite(code) & (np.abs(code - np.rint(np.nan_to_num(code))) > 0.05)
         if off_grid.any():

@@ -56,7 +56,8 @@ class StructureSpec:
         Stiffness (N/m per m) and damping (N s/m per m) of the ballast layer between track and
         bridge; ``inf`` stiffness is the rigid layer (track merged into the bridge).
     bridge_zeta : float
-        Rayleigh damping ratio of the bridge at its bending modes 1 and 3.
+        Rayleigh damping ratio of the bridge at its first and third modes, those of the bridge as
+        assembled (with elastic bearings the third may be a mode with large bearing motion).
     bearing_compliance_m_N : float
         Vertical compliance of each support (m/N); 0 for rigid supports.
     k_theta_Nm_rad : float
@@ -74,8 +75,13 @@ class StructureSpec:
 
     @property
     def has_layer(self) -> bool:
-        """True when the track is a separate beam on a finite layer."""
-        return self.track is not None and math.isfinite(self.layer_kf_Pa)
+        """True when the track is a separate beam on a finite layer (an infinite stiffness or an
+        infinite damping bonds it rigidly to the bridge)."""
+        return (
+            self.track is not None
+            and math.isfinite(self.layer_kf_Pa)
+            and math.isfinite(self.layer_cf_Pas)
+        )
 
     def with_(self, **changes: object) -> StructureSpec:
         """A copy with the given fields changed."""

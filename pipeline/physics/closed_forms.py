@@ -118,6 +118,8 @@ def free_vibration_amplitude_mode1(
     """Mode-1 free amplitude (m) after one force crossed an undamped beam [3]:
     ``2 delta1 alpha / (1 - alpha^2) |cos(pi / (2 alpha))|``, ``delta1 = 2 P L^3 / (pi^4 EI)``."""
     delta1 = 2 * P_N * span_m**3 / (np.pi**4 * EI_Nm2)
+    if abs(alpha_F - 1.0) < 1e-9:  # 0/0: the limit of alpha cos(pi / 2 alpha) / (1 - alpha^2)
+        return float(np.pi * delta1 / 2)
     return float(abs(2 * delta1 * alpha_F / (1 - alpha_F**2) * np.cos(np.pi / (2 * alpha_F))))
 
 

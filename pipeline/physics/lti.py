@@ -252,6 +252,9 @@ class ExactSolver:
     def __init__(self, system: System, method: str = "auto") -> None:
         if method not in ("auto", "modal", "expm"):
             raise ValueError(f"method must be 'auto', 'modal' or 'expm', got {method!r}")
+        for name in ("M", "C", "K"):
+            if not np.all(np.isfinite(getattr(system, name))):
+                raise ValueError(f"the assembled {name} matrix has non-finite entries")
         self.system = system
         self.modal: ModalForm | None = None
         if method in ("auto", "modal"):

@@ -32,6 +32,10 @@ from pipeline.physics.trains import Train, load_kinks, nodal_loads
 DEFAULT_DX_M = 0.25
 
 
+#: Samples :meth:`Model.simulate` runs before a record that starts after the train's entry.
+MAX_LEAD_SAMPLES = 2_000_000
+
+
 def default_dx(span_m: float) -> float:
     """Default grid spacing for a span (m): the nearest even number of intervals to
     ``span_m / 0.25``, so that midspan is a node.
@@ -353,6 +357,12 @@ class Model:
         # at rest before the front reaches the first node's hat, one cell before the support
         t_rest = -(self.grid.h + forces.spread_m) / forces.speed_m_s
         lead = max(0, math.ceil((t_rel[0] - t_rest) / dt - 1e-9))
+        if lead > MAX_LEAD_SAMPLES:
+            raise ValueError(
+                f"the record starts {t_rel[0]:.1f} s after the train's entry (base.t_entry_s = "
+                f"{v['base.t_entry_s']}): more than {MAX_LEAD_SAMPLES} samples to simulate "
+                "before it"
+            )
         t_run = np.concatenate([t_rel[0] - dt * np.arange(lead, 0, -1), t_rel])
         solver = self.solver(v)
         args = (forces.forces(), forces.speed_m_s, t_run, self.grid.x_nodes)

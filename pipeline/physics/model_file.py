@@ -20,6 +20,16 @@ from pipeline.physics.model import BASE_FIT_DEFAULTS, BridgeCase, Model, base_pa
 from schemas.model_spec import ModelFileError, ModelSpec, ParamEntry, read_model_spec, suggest
 
 
+def _no_negative_zero(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return 0.0 if obj == 0 else obj
+    if isinstance(obj, dict):
+        return {k: _no_negative_zero(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_no_negative_zero(v) for v in obj]
+    return obj
+
+
 @dataclass(frozen=True)
 class ModelVersion:
     """A validated model version: effects with every parameter setting filled in."""
@@ -47,7 +57,14 @@ class ModelVersion:
         return {
             "dx_m": self.spec.dx_m,
             "plugins": list(self.spec.plugins),
-            "base": {k: entry(v) for k, v in sorted(self.spec.base.items())},
+            "base": {
+                k: entry(
+                    ParamEntry(
+                        v.value, BASE_FIT_DEFAULTS.get(k) if v.fit is None else v.fit, v.bounds
+                    )
+                )
+                for k, v in sorted(self.spec.base.items())
+            },
             "effects": [
                 {"name": cls.name, "params": {k: entry(s) for k, s in settings.items()}}
                 for cls, settings in self.effects
@@ -57,7 +74,9 @@ class ModelVersion:
     @property
     def version_id(self) -> str:
         """First 8 hex digits of the SHA-256 of :meth:`canonical` as compact sorted JSON."""
-        text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+        text = json.dumps(
+            _no_negative_zero(self.canonical()), sort_keys=True, separators=(",", ":")
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:8]
 
     def build(self, case: BridgeCase) -> Model:

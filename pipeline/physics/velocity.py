@@ -65,12 +65,14 @@ class VelocityStudy:
         }
 
 
-def static_peak(model: Model, forces: Forces, x_m: float, values: dict[str, float]) -> float:
+def static_peak(
+    model: Model, forces: Forces, x_m: float, values: dict[str, float], spread_m: float = 0.0
+) -> float:
     """Largest static deflection magnitude (m) at ``x_m`` as the forces cross (exact solve)."""
     system = model.system(values)
     h = model.grid.h
     fronts = np.arange(0.0, model.case.span_m + forces.offsets_m.max() + h, h / 16)
-    u = nodal_loads(forces, 1.0, fronts, model.grid.x_nodes)
+    u = nodal_loads(forces, 1.0, fronts, model.grid.x_nodes, spread_m=spread_m)
     w = system.output_matrix(np.array([x_m])) @ np.linalg.solve(system.K, system.load_matrix() @ u)
     return float(np.abs(w).max())
 
@@ -116,7 +118,8 @@ def velocity_study(
     x = model.case.span_m / 2 if x_m is None else float(x_m)
     L_v = model.case.train.dominant_length_m() if L_v_m is None else float(L_v_m)
     f1 = float(natural_frequencies(model.system({**base_values, "bridge_damping.zeta": 0.0}), 1)[0])
-    w_static = static_peak(model, forces, x, base_values)
+    spread = lc.spread_m
+    w_static = static_peak(model, forces, x, base_values, spread)
     speeds = np.asarray(speeds_kmh, dtype=float)
     total, done = len(zetas) * len(speeds), 0
     curves = []
@@ -130,9 +133,10 @@ def velocity_study(
             v = v_kmh / 3.6
             dt = min(1e-3, 1 / (40 * f1))
             t_clear = clearing_time_s(forces, v, model.case.span_m)
-            t = np.arange(-model.grid.h / v, t_clear + free_periods / f1 + dt, dt)
+            t = np.arange(-(model.grid.h + spread) / v, t_clear + free_periods / f1 + dt, dt)
             args = (forces, v, t, model.grid.x_nodes)
-            w = solver.run(nodal_loads(*args, sparse=True), dt, c_out, load_kinks(*args))[0]
+            u = nodal_loads(*args, spread_m=spread, sparse=True)
+            w = solver.run(u, dt, c_out, load_kinks(*args, spread_m=spread))[0]
             daf[j] = np.abs(w).max() / w_static
             free[j] = np.abs(w[t > t_clear]).max()
             done += 1

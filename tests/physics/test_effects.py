@@ -193,3 +193,11 @@ def test_unknown_weights_bring_load_scale_into_the_base():
     assert [e.name for e in model.effects] == ["load_scale"]
     assert "load_scale.scale" in {p.key for p in model.parameters if p.fit}
     assert [e.name for e in paper_model().effects] == []
+
+
+def test_an_infinitely_damped_layer_is_rigid_not_silent(base_record):
+    # neutral values lie outside the bounds, so they come as overrides (as a sensitivity at
+    # neutral does): a finite stiffness with infinite damping is the rigid layer
+    model = paper_model(["ballast_coupling"])
+    w = model.simulate(T, {"ballast_coupling.cf_Pas": float("inf")})
+    np.testing.assert_allclose(w, base_record, rtol=0, atol=1e-15)

@@ -126,3 +126,14 @@ def test_plugin_effect_registers_and_resolves(tmp_path):
     bad = write(tmp_path, 'plugins = ["missing.py"]\n', "bad.toml")
     with pytest.raises(ModelFileError, match=r"no such module 'missing\.py'"):
         load_model_version(bad)
+
+
+def test_version_id_fills_base_fit_defaults_and_ignores_the_sign_of_zero(tmp_path):
+    a = load_model_version(write(tmp_path, "[base]\nEI_Nm2 = { value = 1.3e11 }\n", "a.toml"))
+    b = load_model_version(
+        write(tmp_path, "[base]\nEI_Nm2 = { value = 1.3e11, fit = false }\n", "b.toml")
+    )
+    assert a.version_id == b.version_id
+    z = load_model_version(write(tmp_path, "[effects.sensor_drift]\noffset_m = 0.0\n", "z.toml"))
+    nz = load_model_version(write(tmp_path, "[effects.sensor_drift]\noffset_m = -0.0\n", "nz.toml"))
+    assert z.version_id == nz.version_id

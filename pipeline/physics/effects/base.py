@@ -101,7 +101,10 @@ class Param:
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise EffectError(f"{where}: expected a number in [{lo}, {hi}] {self.unit}; got {v!r}")
         if not lo <= v <= hi:
-            raise EffectError(f"{where}: must be in the range [{lo}, {hi}] {self.unit}; got {v!r}")
+            hint = " (the default: give a value inside the bounds)" if value is None else ""
+            raise EffectError(
+                f"{where}: must be in the range [{lo}, {hi}] {self.unit}; got {v!r}{hint}"
+            )
         return ParamSetting(float(v), fit_default if fit is None else fit, (float(lo), float(hi)))
 
 
