@@ -18,7 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.ingest.optoncdt import decode
-from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, sample_times_ns
+from pipeline.ingest.records import (
+    Finding,
+    IngestError,
+    ReadResult,
+    Stream,
+    read_file_bytes,
+    sample_times_ns,
+)
 
 PREAMBLE = b"SAEM"
 HEADER = struct.Struct("<4sIIIIHHI")
@@ -343,12 +350,7 @@ def read_cbox(
     if not sidecar_path.is_file():
         raise IngestError(f"{rel}: no sidecar {sidecar_path.name} beside the capture")
     sc = read_sidecar(sidecar_path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
-    if not data:
-        raise IngestError(f"{rel}: the file is empty")
+    data = read_file_bytes(path, rel)
     first = data.find(PREAMBLE)
     if first >= 0 and first + HEADER.size <= len(data):
         bpf = HEADER.unpack_from(data, first)[5]

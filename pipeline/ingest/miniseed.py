@@ -16,7 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, sample_times_ns
+from pipeline.ingest.records import (
+    Finding,
+    IngestError,
+    ReadResult,
+    Stream,
+    read_file_bytes,
+    sample_times_ns,
+)
 
 
 @dataclass(frozen=True)
@@ -157,12 +164,7 @@ def read_miniseed(
     import obspy
 
     rel = rel or path.name
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
-    if not data:
-        raise IngestError(f"{rel}: the file is empty")
+    data = read_file_bytes(path, rel)
     try:
         st = obspy.read(str(path), format="MSEED")
     except Exception as exc:  # obspy raises many kinds for a bad file

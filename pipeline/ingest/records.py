@@ -43,6 +43,17 @@ class Finding:
         }
 
 
+def read_file_bytes(path, rel: str) -> bytes:
+    """A file's bytes; an unreadable or empty file is an :class:`IngestError` naming it."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
+    if not data:
+        raise IngestError(f"{rel}: the file is empty")
+    return data
+
+
 def datetime_ns(dt) -> int:
     """UTC ns of an aware datetime, in integer arithmetic (floats lose the microseconds)."""
     import calendar
