@@ -1,0 +1,1 @@
+"""Objectives, sensitivity, calibration and identifiability of the passage models."""

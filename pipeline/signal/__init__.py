@@ -1,0 +1,1 @@
+"""Passage records from the lasers: baseline, bending and twist, window, noise."""
