@@ -25,16 +25,10 @@ import scipy.signal
 
 from pipeline.oma.estimator import SSICov
 from pipeline.oma.ssi import mac
-from pipeline.synth.ambient import Mode, chain_records
+from pipeline.synth.ambient import DECK_MODES as MODES
+from pipeline.synth.ambient import chain_records, two_rows
 
-MODES = [
-    Mode("bending", 1, 8.61, 0.012),
-    Mode("torsion", 1, 9.0, 0.015),
-    Mode("torsion", 2, 21.0, 0.015),
-    Mode("bending", 2, 34.44, 0.012),
-]
-X = np.tile(np.linspace(0, 19.85, 7), 2)
-Y = np.repeat([-2.0, 2.0], 7)
+X, Y, _ = two_rows()
 
 
 def timed(fn):

@@ -94,3 +94,19 @@ def chain_records(
         rows = np.flatnonzero(chain_of == c)
         out[rows] = shapes[:, rows].T @ q[:, idx]
     return out + noise_ms2 * rng.standard_normal(out.shape)
+
+
+#: Modes of the test deck: the seed paper's bridge (f1 = 8.61 Hz) with torsion close to it.
+DECK_MODES = (
+    Mode("bending", 1, 8.61, 0.012),
+    Mode("torsion", 1, 9.0, 0.015),
+    Mode("torsion", 2, 21.0, 0.015),
+    Mode("bending", 2, 34.44, 0.012),
+)
+
+
+def two_rows(span_m: float = 19.85, per_row: int = 7, half_width_m: float = 2.0):
+    """Positions of two rows of equally spaced sensors, one chain per row: ``(x, y, chain)``."""
+    x = np.tile(np.linspace(0.0, span_m, per_row), 2)
+    y = np.repeat([-half_width_m, half_width_m], per_row)
+    return x, y, np.repeat([0, 1], per_row)

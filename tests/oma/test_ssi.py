@@ -1,26 +1,20 @@
-"""SSI-COV on synthetic ambient records with known modes (first cut: one realisation)."""
+"""SSI-COV on synthetic ambient records with known modes, and on the real Palisaden record."""
 
 import numpy as np
 import pytest
 
 from pipeline.oma.estimator import SSICov, classify
 from pipeline.oma.ssi import OMAError, mac
-from pipeline.synth.ambient import Mode, chain_records
+from pipeline.synth.ambient import DECK_MODES as MODES
+from pipeline.synth.ambient import chain_records, two_rows
 
-MODES = [
-    Mode("bending", 1, 8.61, 0.012),
-    Mode("torsion", 1, 9.0, 0.015),
-    Mode("torsion", 2, 21.0, 0.015),
-    Mode("bending", 2, 34.44, 0.012),
-]
-X = np.tile(np.linspace(0, 19.85, 7), 2)
-Y = np.repeat([-2.0, 2.0], 7)
-CHAIN = np.repeat([0, 1], 7)
+X, Y, CHAIN = two_rows()
 OFFSET = 0.0015
+DELAYS = np.where(CHAIN == 1, OFFSET, 0.0)
 
 
-@pytest.fixture(scope="module")
-def record():
+def synthetic(seed: int) -> np.ndarray:
+    """20 minutes of the two chains at 200 Hz, chain 2 sampling 1.5 ms late."""
     return chain_records(
         MODES,
         X,
@@ -31,14 +25,17 @@ def record():
         offset_s=OFFSET,
         chain_of=CHAIN,
         noise_ms2=2e-5,
-        rng=np.random.default_rng(0),
+        rng=np.random.default_rng(seed),
     )
+
+
+@pytest.fixture(scope="module")
+def record():
+    return synthetic(0)
 
 
 def test_identifies_close_bending_and_torsion_modes(record):
-    est = SSICov(i=15, max_order=30, decimate=2).fit(
-        record, 200.0, delays_s=np.where(CHAIN == 1, OFFSET, 0.0)
-    )
+    est = SSICov(i=15, max_order=30, decimate=2).fit(record, 200.0, delays_s=DELAYS)
     modes = classify(est.modes_, Y)
     assert len(modes) == 4
     for true, m in zip(MODES, modes, strict=True):
@@ -73,21 +70,8 @@ def test_ten_realisations_accuracy_and_predicted_scatter():
     over 10 draws is about 1 / sqrt(18) = 24 %)."""
     results = []
     for seed in range(10):
-        rec = chain_records(
-            MODES,
-            X,
-            Y,
-            19.85,
-            fs_hz=200.0,
-            n=200 * 1200,
-            offset_s=OFFSET,
-            chain_of=CHAIN,
-            noise_ms2=2e-5,
-            rng=np.random.default_rng(100 + seed),
-        )
-        est = SSICov(i=15, max_order=30, decimate=2).fit(
-            rec, 200.0, delays_s=np.where(CHAIN == 1, OFFSET, 0.0)
-        )
+        rec = synthetic(100 + seed)
+        est = SSICov(i=15, max_order=30, decimate=2).fit(rec, 200.0, delays_s=DELAYS)
         modes = classify(est.modes_, Y)
         assert len(modes) == 4, seed
         for true, m in zip(MODES, modes, strict=True):
