@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import demo, ingest, oma, physics
+from ballast.commands import calibrate, demo, ingest, oma, physics
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -30,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_parsers(sub)
     ingest.add_parsers(sub)
     oma.add_parsers(sub)
+    calibrate.add_parsers(sub)
     physics.add_parsers(sub)
     return parser
 
