@@ -1,5 +1,6 @@
 """``ballast calibrate CAMPAIGN_ID (--passage ID | --all) --model MODEL.toml`` (a first cut:
-bounded least squares from the detected entry; see pipeline/calibration/fit.py)."""
+bounded least squares from the detected entry; see pipeline/calibration/fit.py) and
+``ballast simulate``."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import uuid
 from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
@@ -177,3 +179,84 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
+    p = sub.add_parser("simulate", help="simulate a passage with a model version")
+    p.add_argument("campaign")
+    p.add_argument("--passage", required=True, help="passage id")
+    p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
+    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    p.add_argument("--out", required=True, help="FILE.parquet: t_s and w_m at each laser")
+    p.set_defaults(func=cmd_simulate)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Simulate a passage with a model version; aligned to the record when it was calibrated."""
+    import pyarrow.parquet as pq
+
+    store = Store(args.store)
+    try:
+        manifest = campaign_manifest(store, args.campaign)
+    except NotInStore as exc:
+        raise InputError(str(exc)) from None
+    passages = {p.id: p for p in manifest.passages}
+    if args.passage not in passages:
+        raise InputError(
+            f"campaign {args.campaign!r} has no passage {args.passage!r}; "
+            f"passages: {sorted(passages)}"
+        )
+    p = passages[args.passage]
+    version = load_model_version(args.model)
+    track = (
+        Beam(manifest.bridge.track.mass_per_length_kg_m, manifest.bridge.track.EI_Nm2)
+        if manifest.bridge.track
+        else None
+    )
+    train = Train.from_manifest(p.train, manifest.trains[p.train].model_dump())
+    x_out = tuple(sorted({x.x_m for x in manifest.lasers}))
+    case = BridgeCase(
+        manifest.bridge.span_m,
+        manifest.bridge.mass_per_length_kg_m,
+        _beam_EI(store, args.campaign, manifest),
+        train,
+        p.speed_kmh / 3.6,
+        x_out,
+        track,
+    )
+    model = version.build(case)
+    cals = [
+        r
+        for r in store.read("calibrations").to_pylist()
+        if r["campaign"] == args.campaign
+        and r["passage"] == args.passage
+        and r["model_version"] == version.version_id
+    ]
+    values, aligned = {}, False
+    if cals:
+        latest = max(cals, key=lambda r: r["created_at"])
+        values = {k: v["value"] for k, v in json.loads(latest["params"]).items()}
+        aligned = True
+    duration = (datetime_ns(p.end) - datetime_ns(p.start)) / 1e9 if p.start else 15.0
+    t_record = np.arange(round(duration * 1000)) / 1000.0
+    w = model.simulate(t_record, values)
+    t_s = t_record - model.values(values)["base.t_entry_s"]
+    columns = {"t_s": t_s}
+    for x in manifest.lasers:
+        columns[f"w_m_{x.id}"] = w[x_out.index(x.x_m)]
+    table = pa.table(columns)
+    table = table.replace_schema_metadata(
+        {
+            "model_version": version.version_id,
+            "passage": args.passage,
+            "campaign": args.campaign,
+            "aligned_to_record": str(aligned),
+            "values": json.dumps(model.values(values)),
+        }
+    )
+    out = Path(args.out)
+    tmp = out.with_name(f".{out.name}.tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(out)
+    print(
+        f"{out}: {len(t_s)} samples at {', '.join(x.id for x in manifest.lasers)}; "
+        f"{'aligned to the calibrated record' if aligned else 'not calibrated: t_entry at 0'}"
+    )
+    return 0
