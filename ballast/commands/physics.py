@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ballast.output import emit_json, progress_bar
+from ballast.output import InputError, emit_json, progress_bar
 from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
 from pipeline.physics.model import Model
@@ -68,8 +68,6 @@ def cmd_velocity_study(args: argparse.Namespace) -> int:
     """DAF against speed for several damping ratios (the paper's Fig. 13)."""
     case = paper.paper_case()
     if args.campaign or args.passage:
-        from ballast.output import InputError
-
         raise InputError(
             "--campaign/--passage need an ingested campaign; the campaign store is not built yet "
             "(run without them for the paper's case)"
