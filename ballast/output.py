@@ -35,3 +35,8 @@ def progress_bar(total: int, desc: str) -> tqdm:
     return tqdm(
         total=total, desc=desc, file=sys.stderr, disable=not sys.stderr.isatty(), leave=False
     )
+
+
+def add_store_argument(parser) -> None:
+    """``--store DIR``, defaulting to ``$BALLAST_STORE`` or ``./ballast-store``."""
+    parser.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")

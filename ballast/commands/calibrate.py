@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from ballast.output import InputError, emit_json
+from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.calibration.fit import calibrate
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.assembly import Beam
@@ -61,32 +61,38 @@ def _record(store: Store, campaign: str, manifest, passage):
     )
 
 
-def calibrate_passage(store: Store, campaign: str, passage_id: str, model_path: Path) -> dict:
-    """Calibrate one passage and write its ``calibrations`` and ``ledger`` rows."""
-    manifest = campaign_manifest(store, campaign)
+def _passage(manifest, campaign: str, passage_id: str):
     passages = {p.id: p for p in manifest.passages}
     if passage_id not in passages:
         raise InputError(
             f"campaign {campaign!r} has no passage {passage_id!r}; passages: {sorted(passages)}"
         )
-    p = passages[passage_id]
-    version = load_model_version(model_path)
-    rec = _record(store, campaign, manifest, p)
-    track = (
-        Beam(manifest.bridge.track.mass_per_length_kg_m, manifest.bridge.track.EI_Nm2)
-        if manifest.bridge.track
-        else None
-    )
-    train = Train.from_manifest(p.train, manifest.trains[p.train].model_dump())
-    case = BridgeCase(
-        manifest.bridge.span_m,
-        manifest.bridge.mass_per_length_kg_m,
+    return passages[passage_id]
+
+
+def _case(store: Store, campaign: str, manifest, passage, x_out_m: tuple[float, ...]) -> BridgeCase:
+    """The passage's base case: the manifest's bridge, track and train, EI from updating."""
+    b = manifest.bridge
+    track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
+    train = Train.from_manifest(passage.train, manifest.trains[passage.train].model_dump())
+    return BridgeCase(
+        b.span_m,
+        b.mass_per_length_kg_m,
         _beam_EI(store, campaign, manifest),
         train,
-        p.speed_kmh / 3.6,
-        (rec.x_m,),
+        passage.speed_kmh / 3.6,
+        x_out_m,
         track,
     )
+
+
+def calibrate_passage(store: Store, campaign: str, passage_id: str, model_path: Path) -> dict:
+    """Calibrate one passage and write its ``calibrations`` and ``ledger`` rows."""
+    manifest = campaign_manifest(store, campaign)
+    p = _passage(manifest, campaign, passage_id)
+    version = load_model_version(model_path)
+    rec = _record(store, campaign, manifest, p)
+    case = _case(store, campaign, manifest, p, (rec.x_m,))
     model = version.build(case)
     cal = calibrate(model, rec)
     ingest = latest_ingest(store, campaign)
@@ -176,14 +182,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--passage", help="passage id")
     g.add_argument("--all", action="store_true", help="every passage of the campaign")
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
-    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("simulate", help="simulate a passage with a model version")
     p.add_argument("campaign")
     p.add_argument("--passage", required=True, help="passage id")
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
-    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    add_store_argument(p)
     p.add_argument("--out", required=True, help="FILE.parquet: t_s and w_m at each laser")
     p.set_defaults(func=cmd_simulate)
 
@@ -197,30 +203,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         manifest = campaign_manifest(store, args.campaign)
     except NotInStore as exc:
         raise InputError(str(exc)) from None
-    passages = {p.id: p for p in manifest.passages}
-    if args.passage not in passages:
-        raise InputError(
-            f"campaign {args.campaign!r} has no passage {args.passage!r}; "
-            f"passages: {sorted(passages)}"
-        )
-    p = passages[args.passage]
+    p = _passage(manifest, args.campaign, args.passage)
     version = load_model_version(args.model)
-    track = (
-        Beam(manifest.bridge.track.mass_per_length_kg_m, manifest.bridge.track.EI_Nm2)
-        if manifest.bridge.track
-        else None
-    )
-    train = Train.from_manifest(p.train, manifest.trains[p.train].model_dump())
     x_out = tuple(sorted({x.x_m for x in manifest.lasers}))
-    case = BridgeCase(
-        manifest.bridge.span_m,
-        manifest.bridge.mass_per_length_kg_m,
-        _beam_EI(store, args.campaign, manifest),
-        train,
-        p.speed_kmh / 3.6,
-        x_out,
-        track,
-    )
+    case = _case(store, args.campaign, manifest, p, x_out)
     model = version.build(case)
     cals = [
         r

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ballast.output import InputError, emit_json, progress_bar
+from ballast.output import InputError, add_store_argument, emit_json, progress_bar
 from pipeline.ingest.campaign import read_campaign
 from pipeline.ingest.records import IngestError
 from schemas.campaign import ManifestError
@@ -79,6 +79,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Register ``ballast ingest``."""
     p = sub.add_parser("ingest", help="ingest a campaign folder into the store")
     p.add_argument("campaign_dir", help="the campaign folder (read only)")
-    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_ingest)

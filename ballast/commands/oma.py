@@ -11,7 +11,7 @@ from datetime import UTC, datetime
 import numpy as np
 import pyarrow as pa
 
-from ballast.output import InputError, emit_json
+from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError
 from pipeline.physics.assembly import Beam
@@ -230,7 +230,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Register ``oma`` and ``update-beam``."""
     p = sub.add_parser("oma", help="identify modes (SSI-COV) from the ambient records")
     p.add_argument("campaign")
-    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    add_store_argument(p)
     p.add_argument("--i", type=int, default=7, help="Toeplitz block rows (default 7, the paper's)")
     p.add_argument("--order", type=int, default=20, help="largest model order (default 20)")
     p.add_argument("--blocks", type=int, default=70, help="blocks for the uncertainty (default 70)")
@@ -239,7 +239,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_oma)
     p = sub.add_parser("update-beam", help="EI of the equivalent beam from the bending modes")
     p.add_argument("campaign")
-    p.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+    add_store_argument(p)
     p.add_argument("--modes", type=int, nargs="+", help="bending mode numbers to use (default all)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_update_beam)

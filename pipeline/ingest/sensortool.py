@@ -319,28 +319,12 @@ def _check_local_times(rel, cells, local_col, preamble, t_ns, timezone) -> list[
     seen = datetime.combine(expected.date(), clock, zone)
     diff = (seen - expected).total_seconds()
     diff -= round(diff / 86400) * 86400
-    if abs(diff) > 1.0:
-        hours = diff / 3600
-        out.append(
-            Finding(
-                rel,
-                "local_time",
-                diff,
-                "s",
-                "warning",
-                f"the local-time column is {hours:+.2f} h from the epoch in {timezone} "
-                "(PC clock zone or daylight-saving setting?); the epoch is used",
-            )
-        )
-    else:
-        out.append(
-            Finding(
-                rel,
-                "local_time",
-                diff,
-                "s",
-                "info",
-                f"the local-time column agrees with the epoch in {timezone} ({diff:+.3f} s)",
-            )
-        )
+    off = abs(diff) > 1.0
+    message = (
+        f"the local-time column is {diff / 3600:+.2f} h from the epoch in {timezone} "
+        "(PC clock zone or daylight-saving setting?); the epoch is used"
+        if off
+        else f"the local-time column agrees with the epoch in {timezone} ({diff:+.3f} s)"
+    )
+    out.append(Finding(rel, "local_time", diff, "s", "warning" if off else "info", message))
     return out
