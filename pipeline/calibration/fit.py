@@ -1,24 +1,34 @@
-"""Calibration of a model version against one passage record (a first cut: bounded nonlinear
-least squares from a deterministic start; the global search and joint fits come next).
+"""Calibration of a model version against passage records.
 
-The fit minimises the sum of squared residuals (the Gaussian likelihood of white laser noise);
-the paper's Eq. 25 error and Eq. 19 cosine are reported.  Parameter standard deviations come from
-the Jacobian at the optimum, ``s^2 (J^T J)^-1``, inflated by ``N / N_eff`` for a residual whose
-lag-one autocorrelation ``rho`` makes neighbouring samples share information
-(``N_eff = N (1 - rho) / (1 + rho)``).
+The fit minimises the sum of squared residuals over the laser noise (the Gaussian likelihood of
+white noise); the paper's Eq. 25 error and Eq. 19 cosine are reported.  The search is global:
+differential evolution over the declared bounds (scipy, seeded, so a run is reproducible) on the
+truncated solver (``Model.with_truncation(FAST)``), then bounded least squares, last on the exact
+solver.  Standard deviations come from the local curvature, ``s^2 (J^T J)^-1`` at the optimum,
+inflated by ``N / N_eff`` for a residual whose lag-one autocorrelation ``rho`` makes neighbouring
+samples share information (``N_eff = N (1 - rho) / (1 + rho)``), or from a moving-block bootstrap
+of the residual.  Every fitted parameter gets an identifiability verdict
+(:mod:`pipeline.calibration.identifiability`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.optimize
 
+from pipeline.calibration.identifiability import Verdict, identifiability
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
-from pipeline.physics.model import Model
+from pipeline.calibration.space import ParameterSpace
+from pipeline.physics.model import FAST, Model
 from pipeline.signal.passage import PassageRecord
+
+METHODS = ("global", "local")
+#: Sample rate (Hz) of the record the global search sees.
+SEARCH_FS_HZ = 200.0
+UNCERTAINTY = ("curvature", "bootstrap")
 
 
 @dataclass
@@ -34,12 +44,174 @@ class Calibration:
     simulated_m: np.ndarray
     n_eff: float
     nfev: int
+    method: str = "global"
+    seed: int = 0
+    uncertainty: str = "curvature"
+    verdicts: dict[str, Verdict] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    discretization_shift: dict[str, float] = field(default_factory=dict)
 
-    def params_json(self) -> dict[str, dict[str, float]]:
-        """``{"effect.param": {value, std}}`` (ARCHITECTURE.md section 7)."""
-        return {
-            k: {"value": v, "std": self.std.get(k, float("nan"))} for k, v in self.values.items()
-        }
+    def params_json(self) -> dict[str, dict[str, object]]:
+        """``{"effect.param": {value, std, identifiable, verdict}}`` (ARCHITECTURE.md
+        section 7); parameters that were not fitted carry ``std`` NaN and no verdict."""
+        out: dict[str, dict[str, object]] = {}
+        for k, v in self.values.items():
+            verdict = self.verdicts.get(k)
+            out[k] = {
+                "value": v,
+                "std": self.std.get(k, float("nan")),
+                "fitted": k in self.fitted,
+                "identifiable": verdict.identifiable if verdict else None,
+                "verdict": verdict.verdict if verdict else None,
+                "reason": verdict.reason if verdict else None,
+            }
+        return out
+
+
+class _Residual:
+    """Scaled residual of one or several records (picklable for worker processes)."""
+
+    def __init__(
+        self,
+        models: Sequence[Model],
+        records: Sequence[PassageRecord],
+        space: ParameterSpace,
+        assign: Callable[[np.ndarray], list[dict[str, float]]],
+    ) -> None:
+        self.models = list(models)
+        self.records = list(records)
+        self.space = space
+        self.assign = assign
+
+    def simulate(self, x_unit: np.ndarray) -> list[np.ndarray]:
+        values = self.assign(self.space.from_unit(x_unit))
+        return [
+            m.simulate(r.t_s, v)[0]
+            for m, r, v in zip(self.models, self.records, values, strict=True)
+        ]
+
+    def __call__(self, x_unit: np.ndarray) -> np.ndarray:
+        parts = []
+        for sim, r in zip(self.simulate(x_unit), self.records, strict=True):
+            ok = np.isfinite(r.w_m)
+            parts.append((sim - r.w_m)[ok] / r.noise_std_m)
+        return np.concatenate(parts)
+
+    def cost(self, x_unit: np.ndarray) -> float:
+        r = self(x_unit)
+        return float(r @ r)
+
+
+def _n_eff(r: np.ndarray) -> float:
+    n = r.size
+    rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if n > 2 else 0.0
+    return n * (1 - rho) / (1 + rho) if rho > 0 else float(n)
+
+
+def _least_squares(fun: _Residual, x0: np.ndarray, max_nfev: int | None = None):
+    return scipy.optimize.least_squares(
+        fun,
+        np.clip(x0, 0.0, 1.0),
+        bounds=(0.0, 1.0),
+        x_scale="jac",
+        diff_step=1e-4,
+        xtol=1e-10,
+        ftol=1e-10,
+        max_nfev=max_nfev,
+    )
+
+
+def _curvature(res, space: ParameterSpace, ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """Marginal and conditional standard deviations from ``s^2 (J^T J)^-1 N / N_eff``.
+
+    Computed in the unit cube (where the columns are of comparable size) and scaled back to SI;
+    the conditional one, ``s / sqrt((J^T J)_ii)``, is the spread with the others held fixed.
+    """
+    jac, r = res.jac, res.fun
+    s2 = float(r @ r) / max(r.size - space.dim, 1) * ratio
+    info = jac.T @ jac
+    with np.errstate(divide="ignore"):
+        conditional = np.sqrt(s2 / np.diag(info)) * space.width
+    try:
+        cov = np.linalg.inv(info) * s2
+    except np.linalg.LinAlgError:
+        return np.full(space.dim, np.inf), conditional
+    return np.sqrt(np.maximum(np.diag(cov), 0.0)) * space.width, conditional
+
+
+def _bootstrap_std(
+    fun: _Residual, x_best: np.ndarray, n_boot: int, seed: int, block: int
+) -> np.ndarray:
+    """Standard deviations over refits to the best simulation plus moving blocks of the
+    residual (Kunsch 1989), which keeps its correlation."""
+    rng = np.random.default_rng(seed)
+    sims = fun.simulate(x_best)
+    records = fun.records
+    resid = [
+        np.where(np.isfinite(r.w_m), r.w_m - s, 0.0) for r, s in zip(records, sims, strict=True)
+    ]
+    out = []
+    for _ in range(n_boot):
+        fake = []
+        for r, s, e in zip(records, sims, resid, strict=True):
+            n = e.size
+            starts = rng.integers(0, max(n - block, 1), size=-(-n // block))
+            idx = (starts[:, None] + np.arange(block)[None, :]).ravel()[:n]
+            fake.append(r.with_w(np.where(np.isfinite(r.w_m), s + e[idx], np.nan)))
+        refit = _Residual(fun.models, fake, fun.space, fun.assign)
+        res = _least_squares(refit, x_best, max_nfev=30)
+        out.append(fun.space.from_unit(res.x))
+    return np.std(np.array(out), axis=0, ddof=1)
+
+
+def _decimated(record: PassageRecord, fs_max_hz: float = SEARCH_FS_HZ) -> PassageRecord:
+    """Every k-th sample, for the global search only (the solver is exact at any rate)."""
+    k = max(1, int(record.fs_hz // fs_max_hz))
+    return replace(record, t_s=record.t_s[::k], w_m=record.w_m[::k], fs_hz=record.fs_hz / k)
+
+
+def _richardson_shift(fun: _Residual, res, h_m: float) -> np.ndarray:
+    """Parameter shift (SI) from the grid's optimum to the converged model's.
+
+    The grid's response converges at second order (docs/physics.md), so the converged one is
+    ``y_0 ~ y_h + (4/3) (y_{h/2} - y_h)`` (Richardson); one Gauss-Newton step from the optimum
+    (where ``J^T r = 0``) to fit ``y_0`` instead of ``y_h`` moves the parameters by
+    ``-(J^T J)^-1 J^T e`` with ``e = y_0 - y_h`` in noise units.
+    """
+    half = _Residual([m.with_dx(h_m / 2) for m in fun.models], fun.records, fun.space, fun.assign)
+    e = (4.0 / 3.0) * (half(res.x) - res.fun)
+    step, *_ = np.linalg.lstsq(res.jac, -e, rcond=None)
+    return step * fun.space.width
+
+
+def _search(
+    fun_coarse: _Residual,
+    fun_fast: _Residual,
+    fun_exact: _Residual,
+    x0: np.ndarray,
+    method: str,
+    seed: int,
+    de_options: Mapping[str, object] | None,
+):
+    nfev = 0
+    if method == "global":
+        opts = {"popsize": 6, "maxiter": 40, "tol": 1e-2, "mutation": (0.5, 1.0)}
+        opts.update(de_options or {})
+        de = scipy.optimize.differential_evolution(
+            fun_coarse.cost,
+            [(0.0, 1.0)] * len(x0),
+            x0=np.clip(x0, 0.0, 1.0),
+            seed=seed,
+            polish=False,
+            init="sobol",
+            **opts,
+        )
+        nfev += de.nfev
+        x0 = de.x
+    res = _least_squares(fun_fast, x0)
+    nfev += res.nfev
+    res = _least_squares(fun_exact, res.x, max_nfev=50)
+    return res, nfev + res.nfev
 
 
 def calibrate(
@@ -47,7 +219,15 @@ def calibrate(
     record: PassageRecord,
     *,
     fit: Sequence[str] | None = None,
+    method: str = "global",
+    seed: int = 0,
+    uncertainty: str = "curvature",
+    n_bootstrap: int = 40,
     t_entry_window_s: float = 1.0,
+    identify: bool = True,
+    sobol_n: int = 32,
+    de_options: Mapping[str, object] | None = None,
+    richardson: bool = True,
 ) -> Calibration:
     """Fit a model's free parameters to a passage record.
 
@@ -59,66 +239,197 @@ def calibrate(
         The measured bending deflection.
     fit : sequence of str, optional
         Keys to fit (``"effect.param"``, ``"base.NAME"``).
+    method : {"global", "local"}
+        Differential evolution then least squares, or least squares from the declared values
+        and the detected entry.
+    seed : int
+        Seed of the differential evolution and the bootstrap.
+    uncertainty : {"curvature", "bootstrap"}
+        How the standard deviations are estimated.
+    n_bootstrap : int
+        Bootstrap refits.
     t_entry_window_s : float
         ``base.t_entry_s`` is searched within this distance of the detected entry (s).
+    identify : bool
+        Give every fitted parameter an identifiability verdict (a local Sobol study of
+        ``sobol_n (2 D + 2)`` runs).
+    de_options : mapping, optional
+        Overrides of the differential evolution settings.
+    richardson : bool
+        Remove the grid's leading discretization error from the values (see
+        :func:`_richardson_shift`); the error measures are then those of the half-spacing grid.
     """
-    params = {p.key: p for p in model.parameters}
-    keys = list(fit) if fit is not None else [k for k, p in params.items() if p.fit]
-    unknown = sorted(set(keys) - set(params))
-    if unknown:
-        raise KeyError(f"unknown parameter(s) {unknown}; the model has {sorted(params)}")
-    guess = record.entry_guess_s()
-    # the first force reaches midspan's influence within a few tenths of a second of entry
-    start = {k: params[k].value for k in params}
-    start["base.t_entry_s"] = guess - 0.15
-    lo = np.array([params[k].bounds[0] for k in keys], float)
-    hi = np.array([params[k].bounds[1] for k in keys], float)
-    if "base.t_entry_s" in keys:
-        i = keys.index("base.t_entry_s")
-        lo[i], hi[i] = guess - t_entry_window_s, guess + t_entry_window_s
-    x0 = np.clip(np.array([start[k] for k in keys], float), lo, hi)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    w = record.w_m
-    ok = np.isfinite(w)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if uncertainty not in UNCERTAINTY:
+        raise ValueError(f"uncertainty must be one of {UNCERTAINTY}, got {uncertainty!r}")
+    start, space = _start_and_space(model, record, fit, t_entry_window_s)
 
-    def simulate(x_unit: np.ndarray) -> np.ndarray:
-        values = {**start, **dict(zip(keys, lo + x_unit * span, strict=True))}
-        return model.simulate(record.t_s, values)[0]
+    def assign(x: np.ndarray) -> list[dict[str, float]]:
+        return [{**start, **space.as_dict(x)}]
 
-    def residual(x_unit: np.ndarray) -> np.ndarray:
-        return (simulate(x_unit) - w)[ok] / record.noise_std_m
-
-    res = scipy.optimize.least_squares(
-        residual,
-        (x0 - lo) / span,
-        bounds=(0.0, 1.0),
-        x_scale="jac",
-        diff_step=1e-4,
-        xtol=1e-10,
-        ftol=1e-10,
-    )
-    best = lo + res.x * span
-    values = {**start, **dict(zip(keys, best, strict=True))}
-    sim = simulate(res.x)
-    r = (sim - w)[ok]
-    n = r.size
-    rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if n > 2 else 0.0
-    n_eff = n * (1 - rho) / (1 + rho) if rho > 0 else float(n)
-    s2 = float(r @ r) / max(n - len(keys), 1)
-    jac = res.jac * record.noise_std_m / span  # d residual_m / d parameter
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * s2 * n / n_eff
-        std = {k: float(np.sqrt(cov[j, j])) for j, k in enumerate(keys)}
-    except np.linalg.LinAlgError:
-        std = {k: float("inf") for k in keys}
+    fast = _Residual([model.with_truncation(FAST)], [record], space, assign)
+    coarse = _Residual([model.with_truncation(FAST)], [_decimated(record)], space, assign)
+    exact = _Residual([model], [record], space, assign)
+    x0 = space.to_unit([start[k] for k in space.keys])
+    res, nfev = _search(coarse, fast, exact, x0, method, seed, de_options)
+    shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
+    best = space.from_unit(res.x) + shift
+    values = {**start, **space.as_dict(best)}
+    if richardson:
+        fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
+        sim = fine.simulate(space.to_unit(best))[0]
+    else:
+        sim = exact.simulate(res.x)[0]
+    ok = np.isfinite(record.w_m)
+    n_eff = _n_eff((sim - record.w_m)[ok])
+    std, conditional = _curvature(res, space, ok.sum() / n_eff)
+    if uncertainty == "bootstrap":
+        block = max(10, round(5 * ok.sum() / n_eff))  # several correlation lengths
+        std = _bootstrap_std(fast, res.x, n_bootstrap, seed, block)
+    std_d = space.as_dict(std)
+    verdicts = {}
+    if identify:
+        verdicts = identifiability(
+            model.with_truncation(FAST),
+            record,
+            space,
+            {**start, **space.as_dict(space.from_unit(res.x))},  # the grid's own optimum
+            std_d,
+            space.as_dict(conditional),
+            n=sobol_n,
+            seed=seed,
+        )
     return Calibration(
         values,
-        std,
-        keys,
-        error_eq25(w, sim),
-        cosine_eq19(w, sim),
-        noise_floor(w, record.noise_std_m),
+        std_d,
+        list(space.keys),
+        error_eq25(record.w_m, sim),
+        cosine_eq19(record.w_m, sim),
+        noise_floor(record.w_m, record.noise_std_m),
         sim,
         n_eff,
-        res.nfev,
+        nfev,
+        method,
+        seed,
+        uncertainty,
+        verdicts,
+        list(model.notes),
+        space.as_dict(shift),
     )
+
+
+def _start_and_space(
+    model: Model, record: PassageRecord, fit: Sequence[str] | None, window_s: float
+) -> tuple[dict[str, float], ParameterSpace]:
+    guess = record.entry_guess_s()
+    start = model.values()
+    # the first force reaches midspan's influence within a few tenths of a second of entry
+    start["base.t_entry_s"] = guess - 0.15
+    keys = list(fit) if fit is not None else None
+    probe = ParameterSpace.from_model(model, keys, None) if keys is None else None
+    searched = list(probe.keys) if probe is not None else keys
+    bounds = {}
+    if "base.t_entry_s" in (searched or []):
+        bounds["base.t_entry_s"] = (guess - window_s, guess + window_s)
+    return start, ParameterSpace.from_model(model, searched, bounds)
+
+
+@dataclass
+class JointCalibration:
+    """Several passages calibrated together: shared structural parameters, the rest per
+    passage.  ``passages[i]`` is each passage's :class:`Calibration` at the joint optimum."""
+
+    shared: list[str]
+    values: dict[str, float]
+    std: dict[str, float]
+    passages: list[Calibration]
+    nfev: int
+
+
+def calibrate_joint(
+    models: Sequence[Model],
+    records: Sequence[PassageRecord],
+    *,
+    shared: Sequence[str] | None = None,
+    method: str = "global",
+    seed: int = 0,
+    t_entry_window_s: float = 1.0,
+) -> JointCalibration:
+    """Calibrate passages over one bridge together.
+
+    Each passage is first calibrated alone; then one least-squares fit over all records shares
+    the structural parameters (``Model.shared_keys``, or ``shared``) and keeps a copy of every
+    other fitted parameter (entry time, speed, loads, sensor) per passage.
+
+    Parameters
+    ----------
+    models, records : sequence
+        One model (same version, each passage's case) and record per passage.
+    shared : sequence of str, optional
+        Keys to share; by default the fitted structural ones.
+    """
+    if len(models) != len(records) or not models:
+        raise ValueError("give one model per record, at least one")
+    singles = [
+        calibrate(m, r, method=method, seed=seed, t_entry_window_s=t_entry_window_s, identify=False)
+        for m, r in zip(models, records, strict=True)
+    ]
+    fitted = singles[0].fitted
+    shared = [k for k in (shared or models[0].shared_keys()) if k in fitted]
+    own = [k for k in fitted if k not in shared]
+    spaces = [
+        _start_and_space(m, r, fitted, t_entry_window_s)
+        for m, r in zip(models, records, strict=True)
+    ]
+    sp0 = spaces[0][1]
+    keys = list(shared) + [f"{i}:{k}" for i in range(len(models)) for k in own]
+    lo = [sp0.lower[sp0.keys.index(k)] for k in shared]
+    hi = [sp0.upper[sp0.keys.index(k)] for k in shared]
+    for _, sp in spaces:
+        lo += [sp.lower[sp.keys.index(k)] for k in own]
+        hi += [sp.upper[sp.keys.index(k)] for k in own]
+    space = ParameterSpace(tuple(keys), np.array(lo), np.array(hi), ("",) * len(keys))
+
+    def assign(x: np.ndarray) -> list[dict[str, float]]:
+        d = space.as_dict(x)
+        out = []
+        for i, (start, _) in enumerate(spaces):
+            v = {**start, **{k: d[k] for k in shared}}
+            v.update({k: d[f"{i}:{k}"] for k in own})
+            out.append(v)
+        return out
+
+    x_start = [np.mean([c.values[k] for c in singles]) for k in shared]
+    x_start += [c.values[k] for c in singles for k in own]
+    exact = _Residual(models, records, space, assign)
+    fast = _Residual([m.with_truncation(FAST) for m in models], records, space, assign)
+    res = _least_squares(fast, space.to_unit(x_start))
+    res = _least_squares(exact, res.x, max_nfev=50)
+    sims = exact.simulate(res.x)
+    ratios = []
+    for r, s in zip(records, sims, strict=True):
+        ok = np.isfinite(r.w_m)
+        ratios.append(ok.sum() / _n_eff((s - r.w_m)[ok]))
+    std = space.as_dict(_curvature(res, space, float(np.mean(ratios)))[0])
+    values = assign(space.from_unit(res.x))
+    passages = []
+    for i, (r, s, v) in enumerate(zip(records, sims, values, strict=True)):
+        sd = {k: std[k] for k in shared} | {k: std[f"{i}:{k}"] for k in own}
+        ok = np.isfinite(r.w_m)
+        passages.append(
+            Calibration(
+                v,
+                sd,
+                list(fitted),
+                error_eq25(r.w_m, s),
+                cosine_eq19(r.w_m, s),
+                noise_floor(r.w_m, r.noise_std_m),
+                s,
+                _n_eff((s - r.w_m)[ok]),
+                res.nfev,
+                method,
+                seed,
+            )
+        )
+    return JointCalibration(shared, space.as_dict(space.from_unit(res.x)), std, passages, res.nfev)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg
 
-from pipeline.physics.fd import Grid, bending_stiffness
+from pipeline.physics.fd import Grid, bending_stiffness, d4_eigenvalues
 
 
 @dataclass(frozen=True)
@@ -212,7 +212,14 @@ def assemble(spec: StructureSpec) -> System:
     notes: dict[str, float] = {"h_m": grid.h, "n_intervals": float(grid.n_intervals)}
     cb = np.zeros_like(kb)
     if spec.bridge_zeta > 0:
-        w2 = scipy.linalg.eigh(kb, mb, eigvals_only=True, subset_by_index=[0, 2])
+        if free or spec.k_theta_Nm_rad > 0:
+            w2 = scipy.linalg.eigh(kb, mb, eigvals_only=True, subset_by_index=[0, 2])
+        else:  # pinned uniform beam: the grid's sine modes (fd.py), exactly
+            w2 = (
+                bridge.EI_Nm2
+                / bridge.mass_kg_m
+                * d4_eigenvalues(grid.n_intervals, grid.h, np.arange(1, 4))
+            )
         w = np.sqrt(w2)
         a, b = rayleigh_coefficients(w[0], w[2], spec.bridge_zeta)
         cb = a * mb + b * kb

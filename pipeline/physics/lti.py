@@ -35,6 +35,7 @@ import scipy.sparse
 from threadpoolctl import ThreadpoolController
 
 from pipeline.physics.assembly import System
+from pipeline.physics.sine_basis import from_sine_basis
 from pipeline.physics.trains import Kinks
 
 #: Largest eigenvector condition number the modal form accepts under ``method="auto"``.
@@ -246,10 +247,24 @@ class ExactSolver:
         The assembled structure.
     method : {"auto", "modal", "expm"}
         Which exact form to use (see the module docstring).
+    f_max_Hz : float, optional
+        Integrate only the modes up to this frequency (Hz) ...
+    gain_rtol : float
+        ... and whose static gain to an output is at least this fraction of the largest; the
+        others respond statically, ``-c v_j b_j / lam_j`` (the mode-acceleration method; Craig
+        and Kurdila, *Fundamentals of Structural Dynamics*, 2006, section 13.4): exact at zero
+        frequency, with an error of order ``(f_load / f_j)^2`` of their small static share.
+        Both default to exact (every mode integrated).
     """
 
     @_one_blas_thread
-    def __init__(self, system: System, method: str = "auto") -> None:
+    def __init__(
+        self,
+        system: System,
+        method: str = "auto",
+        f_max_Hz: float | None = None,
+        gain_rtol: float = 0.0,
+    ) -> None:
         if method not in ("auto", "modal", "expm"):
             raise ValueError(f"method must be 'auto', 'modal' or 'expm', got {method!r}")
         for name in ("M", "C", "K"):
@@ -258,9 +273,19 @@ class ExactSolver:
         self.system = system
         self.modal: ModalForm | None = None
         if method in ("auto", "modal"):
-            self.modal = ModalForm.from_system(system) or ModalForm.from_state(*self.state)
+            self.modal = (
+                from_sine_basis(system)
+                or ModalForm.from_system(system)
+                or ModalForm.from_state(*self.state)
+            )
             if method == "auto" and self.modal.cond > MODAL_COND_LIMIT:
                 self.modal = None
+        if f_max_Hz is not None and not f_max_Hz > 0:
+            raise ValueError(f"f_max_Hz must be > 0, got {f_max_Hz!r}")
+        if not 0.0 <= gain_rtol < 1.0:
+            raise ValueError(f"gain_rtol must be in [0, 1), got {gain_rtol!r}")
+        self.f_max_Hz = f_max_Hz
+        self.gain_rtol = gain_rtol
         self.method = "modal" if self.modal is not None else "expm"
         self._expm_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -329,7 +354,12 @@ class ExactSolver:
         assert m is not None
         c_modal = (c_out @ m.v) * m.weight
         # modes the outputs cannot see (antisymmetric ones at midspan) are exactly zero there
-        seen = np.flatnonzero(np.abs(c_modal).max(axis=0) > 1e-13 * np.abs(c_modal).max())
+        seen = np.abs(c_modal).max(axis=0) > 1e-13 * np.abs(c_modal).max()
+        gain = np.abs(c_modal).max(axis=0) * np.abs(m.b).max(axis=1) / np.abs(m.lam)
+        static = seen & (gain < self.gain_rtol * gain.max())
+        if self.f_max_Hz is not None:
+            static |= seen & (np.abs(m.lam) > 2 * np.pi * self.f_max_Hz)
+        seen = np.flatnonzero(seen & ~static)
         sparse = scipy.sparse.issparse(u)
         if sparse:
             u_t = u.T.tocsr()
@@ -361,6 +391,9 @@ class ExactSolver:
             for j in range(len(group)):
                 z[j] = scipy.signal.lfilter([1.0], [1.0, -e[j]], drive[j])
             y += cs.real @ z.real - (0.0 if real else cs.imag @ z.imag)
+        if static.any():
+            d = -((c_modal[:, static] / m.lam[static]) @ m.b[static]).real
+            y += (u.T @ d.T).T if sparse else d @ u
         return y
 
     def _discrete(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -32,6 +32,11 @@ from pipeline.physics.trains import Train, load_kinks, nodal_loads
 DEFAULT_DX_M = 0.25
 
 
+#: Truncation for searches: modes to 200 Hz and with a static gain above 1e-4 of the largest are
+#: integrated, the rest respond statically (about 0.02 um at the laser under the paper's train,
+#: a hundredth of the laser noise, for a twentieth of the run time).
+FAST = (200.0, 1e-4)
+
 #: Samples :meth:`Model.simulate` runs before a record that starts after the train's entry.
 MAX_LEAD_SAMPLES = 2_000_000
 
@@ -144,6 +149,11 @@ class Model:
         Overrides of base parameters (``{"EI_Nm2": ParamSetting(...)}``).
     dx_m : float, optional
         Grid spacing (m); :func:`default_dx` otherwise.
+    truncation : tuple of (float, float), optional
+        ``(f_max_Hz, gain_rtol)`` of a truncated solver (:class:`ExactSolver`): modes above
+        ``f_max_Hz`` or with a static gain below ``gain_rtol`` of the largest respond statically.
+        :data:`FAST` is the setting for searches and sensitivity studies (its error is measured
+        in tests/physics/test_sine_basis.py); every mode is integrated by default.
 
     Notes
     -----
@@ -164,20 +174,28 @@ class Model:
         *,
         base: Mapping[str, ParamSetting | float] | None = None,
         dx_m: float | None = None,
+        truncation: tuple[float, float] | None = None,
     ) -> None:
         self.case = case
+        self.truncation = truncation
         self.dx_m = default_dx(case.span_m) if dx_m is None else float(dx_m)
         self.grid = Grid.from_dx(case.span_m, self.dx_m)
         self.effects: list[type[Effect]] = []
         self._settings: dict[str, ParamSetting] = {}
         self._units: dict[str, str] = {}
         self._declare("base", base_params(case), base or {}, BASE_FIT_DEFAULTS)
+        #: What the model did on its own that a user should be told.
+        self.notes: list[str] = []
         effects = list(effects)
         if not case.train.weights_known and not any(
             resolve_effect(e[0] if isinstance(e, tuple) else e).name == "load_scale"
             for e in effects
         ):
             effects.insert(0, "load_scale")  # nominal loads: the base fits the train's weight
+            self.notes.append(
+                f"train {case.train.name!r} has weights_known = false: its loads are nominal "
+                "and load_scale.scale is fitted"
+            )
         for item in effects:
             eff, settings = item if isinstance(item, tuple) else (item, {})
             cls = resolve_effect(eff)
@@ -232,7 +250,39 @@ class Model:
     def with_effect(self, effect: str | type[Effect]) -> Model:
         """A new model with the same settings and ``effect`` appended (at its defaults)."""
         effects = [(cls, self.settings(cls.name)) for cls in self.effects]
-        return Model(self.case, [*effects, effect], base=self.settings("base"), dx_m=self.dx_m)
+        return Model(
+            self.case,
+            [*effects, effect],
+            base=self.settings("base"),
+            dx_m=self.dx_m,
+            truncation=self.truncation,
+        )
+
+    def with_dx(self, dx_m: float) -> Model:
+        """The same model on another grid spacing (m)."""
+        effects = [(cls, self.settings(cls.name)) for cls in self.effects]
+        return Model(
+            self.case, effects, base=self.settings("base"), dx_m=dx_m, truncation=self.truncation
+        )
+
+    def with_truncation(self, truncation: tuple[float, float] | None) -> Model:
+        """The same model with another solver truncation (``None``: every mode)."""
+        clone = object.__new__(Model)
+        clone.__dict__.update(self.__dict__)
+        clone.truncation = truncation
+        clone._solvers = OrderedDict()
+        return clone
+
+    def shared_keys(self) -> list[str]:
+        """Parameters of the structure (the base EI and structural effects), which passages
+        over the same bridge share in a joint calibration; the rest belong to one passage."""
+        structural = {cls.name for cls in self.effects if cls.category == "structure"}
+        return [k for k in self._settings if k == "base.EI_Nm2" or k.split(".", 1)[0] in structural]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_solvers"] = OrderedDict()  # rebuilt on demand in the receiving process
+        return state
 
     @property
     def parameters(self) -> list[FitParameter]:
@@ -287,7 +337,8 @@ class Model:
         if not has_system_hook and spec in self._solvers:
             self._solvers.move_to_end(spec)
             return self._solvers[spec]
-        solver = ExactSolver(self.system(v))
+        f_max, rtol = self.truncation or (None, 0.0)
+        solver = ExactSolver(self.system(v), f_max_Hz=f_max, gain_rtol=rtol)
         if not has_system_hook:
             self._solvers[spec] = solver
             while len(self._solvers) > 8:

@@ -9,7 +9,7 @@ the mean and the half-difference over their spacing, as the paper does.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -50,6 +50,10 @@ class PassageRecord:
     quiet: slice
     noise_std_m: float
     x_m: float
+
+    def with_w(self, w_m: np.ndarray) -> PassageRecord:
+        """The same record with another bending deflection (a bootstrap replicate)."""
+        return replace(self, w_m=np.asarray(w_m, float))
 
     def entry_guess_s(self, k_sigma: float = 8.0) -> float:
         """When the deflection first leaves the noise (a start for fitting ``base.t_entry_s``)."""

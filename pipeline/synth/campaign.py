@@ -151,6 +151,50 @@ def _toml_value(v) -> str:
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
+def simulate_passage(
+    spec: SynthSpec, p: PassageSpec
+) -> tuple[np.ndarray, np.ndarray, Model, float]:
+    """A passage's true midspan deflection, on a grid twice as fine as the fit's default.
+
+    Returns the time axis (s, 1 kHz, train front at x = 0 at ``p.lead_s``), the deflection (m),
+    the model that made it and the true speed (m/s).
+    """
+    train = Train.from_manifest(p.train, TRAIN_TABLES[p.train])
+    true_speed = p.speed_kmh / 3.6 * p.true_speed_factor
+    case = BridgeCase(
+        spec.span_m, spec.mass_kg_m, spec.EI_Nm2, train, true_speed, (spec.span_m / 2,), spec.track
+    )
+    model = Model(
+        case, [(name, dict(vals)) for name, vals in p.effects], dx_m=default_dx(spec.span_m) / 2
+    )
+    t_clear = clearing_time_s(model.load_case().forces(), true_speed, spec.span_m)
+    n = round((p.lead_s + t_clear + p.tail_s) * 1000)
+    t = np.arange(n) / 1000.0
+    w = model.simulate(t, {"base.t_entry_s": p.lead_s})[0]
+    return t, w, model, true_speed
+
+
+def default_lasers(spec: SynthSpec) -> list[dict]:
+    """The two lasers at midspan, 1.2 m either side of the centre line (manifest entries)."""
+    return [
+        {"id": "L3", "channel": 1, "x_m": spec.span_m / 2, "y_m": -1.2, "range_mm": 50, "sign": 1},
+        {"id": "L6", "channel": 2, "x_m": spec.span_m / 2, "y_m": 1.2, "range_mm": 50, "sign": 1},
+    ]
+
+
+def laser_distances(
+    spec: SynthSpec, lasers: list[dict], w_m: np.ndarray, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """What each laser reads (mm): the deflection plus the twist at its ``y_m``, and noise."""
+    d_ref = 25e-3
+    out = []
+    for laser in lasers:
+        w_here = w_m + laser["y_m"] * spec.twist_rad_per_m * w_m
+        d = d_ref + laser["sign"] * w_here + spec.laser_noise_m * rng.standard_normal(len(w_m))
+        out.append(d * 1e3)
+    return out
+
+
 def write_synthetic_campaign(
     folder: str | Path,
     truth_path: str | Path,
@@ -237,37 +281,13 @@ def write_synthetic_campaign(
             for m in modes
         ]
     passages_toml = []
-    lasers = [
-        {"id": "L3", "channel": 1, "x_m": spec.span_m / 2, "y_m": -1.2, "range_mm": 50, "sign": 1},
-        {"id": "L6", "channel": 2, "x_m": spec.span_m / 2, "y_m": 1.2, "range_mm": 50, "sign": 1},
-    ]
+    lasers = default_lasers(spec)
     t_passage = spec.start_ns + round(spec.ambient_minutes * 60e9) + 3_600_000_000_000
     for p in spec.passages:
         table = TRAIN_TABLES[p.train]
-        train = Train.from_manifest(p.train, table)
-        true_speed = p.speed_kmh / 3.6 * p.true_speed_factor
-        case = BridgeCase(
-            spec.span_m,
-            spec.mass_kg_m,
-            spec.EI_Nm2,
-            train,
-            true_speed,
-            (spec.span_m / 2,),
-            spec.track,
-        )
-        model = Model(
-            case, [(name, dict(vals)) for name, vals in p.effects], dx_m=default_dx(spec.span_m) / 2
-        )
-        t_clear = clearing_time_s(model.load_case().forces(), true_speed, spec.span_m)
-        n = round((p.lead_s + t_clear + p.tail_s) * 1000)
-        t = np.arange(n) / 1000.0
-        w = model.simulate(t, {"base.t_entry_s": p.lead_s})[0]
-        d_ref = 25e-3
-        distances = []
-        for laser in lasers:
-            w_here = w + laser["y_m"] * spec.twist_rad_per_m * w
-            d = d_ref + laser["sign"] * w_here + spec.laser_noise_m * rng.standard_normal(n)
-            distances.append(d * 1e3)
+        t, w, model, true_speed = simulate_passage(spec, p)
+        n = len(t)
+        distances = laser_distances(spec, lasers, w, rng)
         t0 = t_passage
         rel = f"laser/{p.id}.{'cbox.bin' if p.fmt == 'cbox' else 'csv'}"
         if p.fmt == "cbox":

@@ -1,12 +1,20 @@
 """base + bridge_damping against ../shared/data/sample-campaign (an independent FE code):
-the passages are explained to the laser noise, EI and the entry time come back."""
+the passages are explained to the laser noise, alone and jointly; EI and the entry time come
+back; the damping agrees with a model-free estimate from the record's own free vibration.
+
+The truth file says the passages were made with 2 % Rayleigh damping, but the records' free
+decay after the train has left (a damped sine fitted to the tail, no bridge model involved)
+gives 1.83 +- 0.02 % (P1) and 1.82 +- 0.02 % (P2): the data cannot support 2 % at the first
+mode, and the calibration finds what the data holds (docs/calibration.md).
+"""
 
 import json
 
 import numpy as np
 import pytest
+import scipy.optimize
 
-from pipeline.calibration.fit import calibrate
+from pipeline.calibration.fit import calibrate, calibrate_joint
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.ingest.campaign import read_campaign
 from pipeline.ingest.cbox import parse_utc_ns
@@ -46,11 +54,8 @@ def record_of(c, pid, window=True):
     return p, rec
 
 
-@pytest.mark.parametrize("pid", ["P1", "P2"])
-def test_base_plus_damping_explains_the_passage_to_the_noise(campaign, pid):
-    c, truth = campaign
+def model_of(c, p, rec):
     m = c.manifest
-    p, rec = record_of(c, pid)
     train = Train.from_manifest(p.train, m.trains[p.train].model_dump())
     track = Beam(m.bridge.track.mass_per_length_kg_m, m.bridge.track.EI_Nm2)
     ei0 = 1.30e11  # about what beam updating gives from the ambient record
@@ -63,16 +68,74 @@ def test_base_plus_damping_explains_the_passage_to_the_noise(campaign, pid):
         (rec.x_m,),
         track,
     )
-    model = Model(
+    return Model(
         case, ["bridge_damping"], base={"EI_Nm2": ParamSetting(ei0, True, (0.65e11, 1.95e11))}
     )
-    cal = calibrate(model, rec)
+
+
+def free_decay_zeta(rec, t_from_s):
+    """Damping ratio (and its standard deviation) of a damped sine plus a constant fitted to
+    the record after ``t_from_s``: no bridge model, no train."""
+    sel = (rec.t_s > t_from_s) & np.isfinite(rec.w_m)
+    tt, y = rec.t_s[sel] - t_from_s, rec.w_m[sel]
+
+    def resid(p):
+        a, b, z, f, c = p
+        wn = 2 * np.pi * f
+        wd = wn * np.sqrt(1 - z * z)
+        return np.exp(-z * wn * tt) * (a * np.cos(wd * tt) + b * np.sin(wd * tt)) + c - y
+
+    r = scipy.optimize.least_squares(resid, [1e-5, 1e-5, 0.02, 8.6, 0.0], x_scale="jac")
+    s2 = r.fun @ r.fun / (len(y) - 5)
+    return r.x[2], float(np.sqrt(np.linalg.inv(r.jac.T @ r.jac)[2, 2] * s2))
+
+
+@pytest.fixture(scope="module")
+def calibrated(campaign):
+    c, _ = campaign
+    out = {}
+    for pid in ("P1", "P2"):
+        p, rec = record_of(c, pid)
+        model = model_of(c, p, rec)
+        out[pid] = (p, rec, model, calibrate(model, rec))
+    return out
+
+
+@pytest.mark.parametrize("pid", ["P1", "P2"])
+def test_base_plus_damping_explains_the_passage_to_the_noise(campaign, calibrated, pid):
+    _, truth = campaign
+    p, rec, model, cal = calibrated[pid]
     assert cal.error < 1.5 * cal.noise_floor
     assert cal.values["base.EI_Nm2"] == pytest.approx(truth["structure"]["EI"], rel=1e-3)
     entry = (parse_utc_ns(truth["passages"][pid]["t_front_at_x0_utc"], "") - rec.t0_ns) / 1e9
-    assert cal.values["base.t_entry_s"] == pytest.approx(entry, abs=1e-3)
+    assert abs(cal.values["base.t_entry_s"] - entry) < max(1e-4, 3 * cal.std["base.t_entry_s"])
     assert cal.correlation > 0.999
-    assert 0.0 < cal.values["bridge_damping.zeta"] < 0.05
+    assert all(v.identifiable for v in cal.verdicts.values()), [
+        v.reason for v in cal.verdicts.values()
+    ]
+    # the train has left the span 0.3 s before the model-free fit starts
+    speed = p.speed_kmh / 3.6
+    clear = cal.values["base.t_entry_s"] + (model.case.train.length_m + model.case.span_m) / speed
+    z_free, z_free_std = free_decay_zeta(rec, clear + 0.3)
+    z, z_std = cal.values["bridge_damping.zeta"], cal.std["bridge_damping.zeta"]
+    assert abs(z - z_free) < 3 * np.hypot(z_std, z_free_std)
+
+
+def test_joint_calibration_over_both_passages(calibrated):
+    models = [calibrated[p][2] for p in ("P1", "P2")]
+    records = [calibrated[p][1] for p in ("P1", "P2")]
+    joint = calibrate_joint(models, records)
+    assert joint.shared == ["base.EI_Nm2", "bridge_damping.zeta"]
+    for cal in joint.passages:
+        assert cal.error < 1.5 * cal.noise_floor
+    # the shared damping is about the inverse-variance mean of the single-passage values,
+    # and better determined than either
+    singles = [calibrated[p][3] for p in ("P1", "P2")]
+    key = "bridge_damping.zeta"
+    w = np.array([1 / s.std[key] ** 2 for s in singles])
+    mean = float(np.sum(w * [s.values[key] for s in singles]) / w.sum())
+    assert abs(joint.values[key] - mean) < 3 * joint.std[key]
+    assert joint.std[key] <= min(s.std[key] for s in singles)
 
 
 def test_objectives_and_noise_floor():
