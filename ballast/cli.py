@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import calibrate, demo, ingest, oma, physics
+from ballast.commands import calibrate, demo, ingest, oma, physics, sensitivity
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     ingest.add_parsers(sub)
     oma.add_parsers(sub)
     calibrate.add_parsers(sub)
+    sensitivity.add_parsers(sub)
     physics.add_parsers(sub)
     return parser
 

@@ -78,6 +78,24 @@ class BridgeCase:
     x_out_m: tuple[float, ...] = ()
     track: Beam | None = None
 
+    @classmethod
+    def for_passage(
+        cls, manifest, passage_id: str, EI_Nm2: float, x_out_m: tuple[float, ...]
+    ) -> BridgeCase:
+        """A passage's case from a campaign manifest (:class:`schemas.campaign.Manifest`): its
+        bridge, track, train and speed, with ``EI_Nm2`` from beam updating."""
+        passage = next((p for p in manifest.passages if p.id == passage_id), None)
+        if passage is None:
+            raise ValueError(
+                f"no passage {passage_id!r}; the manifest has {[p.id for p in manifest.passages]}"
+            )
+        b = manifest.bridge
+        track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
+        train = Train.from_manifest(passage.train, manifest.trains[passage.train].model_dump())
+        return cls(
+            b.span_m, b.mass_per_length_kg_m, EI_Nm2, train, passage.speed_kmh / 3.6, x_out_m, track
+        )
+
     def __post_init__(self) -> None:
         for key in ("span_m", "mass_kg_m", "EI_Nm2", "speed_m_s"):
             value = getattr(self, key)

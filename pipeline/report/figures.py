@@ -12,6 +12,17 @@ import matplotlib.pyplot as plt
 from pipeline.physics.velocity import VelocityStudy
 
 
+def _save(fig, path: str | Path) -> Path:
+    """Write the figure atomically (a partial PNG never takes the name) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
 def plot_velocity_study(
     study: VelocityStudy, path: str | Path, *, mark_speed_kmh: float | None = None
 ) -> Path:
@@ -32,10 +43,7 @@ def plot_velocity_study(
     ax.set_ylabel("dynamic amplification max|w| / max|w_static|")
     ax.legend(fontsize=8, ncols=2)
     ax.set_title(f"Velocity study at x = {study.x_m:.2f} m (grey: resonances alpha = 1/i)")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_deflections(t_s, curves: dict[str, object], path: str | Path, *, title: str = "") -> Path:
@@ -47,10 +55,7 @@ def plot_deflections(t_s, curves: dict[str, object], path: str | Path, *, title:
     ax.set_ylabel("midspan deflection w (mm, up)")
     ax.legend(fontsize=8)
     ax.set_title(title)
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_stabilization(result, y, fs: float, path: str | Path) -> Path:
@@ -92,10 +97,7 @@ def plot_stabilization(result, y, fs: float, path: str | Path) -> Path:
     ax.set_zorder(ax2.get_zorder() + 1)
     ax.patch.set_visible(False)
     ax.set_title("SSI-COV stabilization diagram (filled: stable; red: selected modes)")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_objective(update, path: str | Path) -> Path:
@@ -106,7 +108,67 @@ def plot_objective(update, path: str | Path) -> Path:
     ax.set_xlabel("EI (N m^2)")
     ax.set_ylabel("J(EI) = sum w eps^2")
     ax.set_title(f"Beam updating: EI = {update.EI_Nm2:.4e} N m^2")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def plot_calibration(
+    t_s, measured_m, simulated_m, noise_std_m: float, path: str | Path, *, title: str = ""
+) -> Path:
+    """Measured and simulated deflection with the residual beneath (the paper's Fig. 11).
+
+    The residual panel shades +- 2 noise standard deviations: a model that explains the record
+    leaves a residual inside the band with no shape in it.
+    """
+    import numpy as np
+
+    fig, (ax, ax_r) = plt.subplots(
+        2,
+        1,
+        figsize=(9, 5.2),
+        sharex=True,
+        gridspec_kw={"height_ratios": [2.2, 1]},
+        constrained_layout=True,
+    )
+    ax.plot(t_s, 1e3 * measured_m, color="0.45", lw=0.8, label="measured")
+    ax.plot(t_s, 1e3 * simulated_m, color="tab:red", lw=1.0, label="calibrated model")
+    ax.set_ylabel("midspan w (mm, up)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title)
+    r = 1e6 * (np.asarray(measured_m) - np.asarray(simulated_m))
+    ax_r.axhspan(-2e6 * noise_std_m, 2e6 * noise_std_m, color="tab:blue", alpha=0.15, lw=0)
+    ax_r.plot(t_s, r, color="k", lw=0.5)
+    ax_r.set_ylabel("residual (um)")
+    ax_r.set_xlabel("time in the passage window (s)")
+    ax_r.annotate(
+        f"band: +-2 sigma noise ({1e6 * noise_std_m:.2f} um)",
+        (0.01, 0.95),
+        xycoords="axes fraction",
+        va="top",
+        fontsize=8,
+    )
+    return _save(fig, path)
+
+
+def plot_sobol(indices: dict, path: str | Path, *, title: str = "") -> Path:
+    """Sobol S1 and ST with their 95 % intervals, one panel per output (the paper's Table 4 as
+    bars): a parameter with ST near zero does not move that output over its range."""
+    import numpy as np
+
+    outputs = list(indices)
+    fig, axes = plt.subplots(
+        1, len(outputs), figsize=(4.6 * len(outputs), 3.8), squeeze=False, constrained_layout=True
+    )
+    for ax, out in zip(axes[0], outputs, strict=True):
+        keys = list(indices[out])
+        x = np.arange(len(keys))
+        for dx, q, color in ((-0.2, "S1", "tab:blue"), (0.2, "ST", "tab:orange")):
+            vals = [indices[out][k][q] for k in keys]
+            conf = [indices[out][k][f"{q}_conf"] for k in keys]
+            ax.bar(x + dx, vals, 0.4, yerr=conf, color=color, capsize=3, label=q)
+        ax.set_xticks(x, [k.replace(".", "\n", 1) for k in keys], fontsize=7)
+        ax.set_ylim(min(0.0, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_title(out)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "Sobol indices (bars: estimate, whiskers: 95 % interval)")
+    return _save(fig, path)

@@ -139,3 +139,28 @@ def passage_record(
     if np.nanmax(np.abs(wb[quiet])) > 8 * noise:
         raise PassageError("the quiet record at the window's start is not quiet (a train?)")
     return PassageRecord((t - t[0]) / 1e9, wb, coef[1], fs, int(t[0]), quiet, noise, float(x_m[0]))
+
+
+def campaign_record(campaign, passage_id: str) -> PassageRecord:
+    """The record of one passage of a campaign read from its folder
+    (:func:`pipeline.ingest.campaign.read_campaign`), windowed by the manifest."""
+    from pipeline.ingest.records import datetime_ns
+
+    m = campaign.manifest
+    passages = {p.id: p for p in m.passages}
+    if passage_id not in passages:
+        raise PassageError(f"no passage {passage_id!r}; the manifest has {sorted(passages)}")
+    p = passages[passage_id]
+    lasers = {x.id: x for x in m.lasers}
+    streams = [s for s in campaign.streams if s.meta.get("passage") == passage_id]
+    if not streams:
+        raise PassageError(f"passage {passage_id!r} has no laser samples")
+    window = (datetime_ns(p.start), datetime_ns(p.end)) if p.start else None
+    return passage_record(
+        [s.t_ns for s in streams],
+        [s.value for s in streams],
+        [lasers[s.sensor_id].y_m for s in streams],
+        [lasers[s.sensor_id].sign for s in streams],
+        [lasers[s.sensor_id].x_m for s in streams],
+        window_ns=window,
+    )

@@ -18,12 +18,9 @@ from pipeline.calibration.fit import calibrate, calibrate_joint
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.ingest.campaign import read_campaign
 from pipeline.ingest.cbox import parse_utc_ns
-from pipeline.ingest.records import datetime_ns
-from pipeline.physics.assembly import Beam
 from pipeline.physics.effects import ParamSetting
 from pipeline.physics.model import BridgeCase, Model
-from pipeline.physics.trains import Train
-from pipeline.signal.passage import PassageError, passage_record
+from pipeline.signal.passage import PassageError, campaign_record, passage_record
 from tests.conftest import SHARED_DATA
 
 
@@ -37,37 +34,13 @@ def campaign():
     )
 
 
-def record_of(c, pid, window=True):
-    m = c.manifest
-    lasers = {x.id: x for x in m.lasers}
-    p = next(p for p in m.passages if p.id == pid)
-    ss = [s for s in c.streams if s.meta.get("passage") == pid]
-    win = (datetime_ns(p.start), datetime_ns(p.end)) if window else None
-    rec = passage_record(
-        [s.t_ns for s in ss],
-        [s.value for s in ss],
-        [lasers[s.sensor_id].y_m for s in ss],
-        [lasers[s.sensor_id].sign for s in ss],
-        [lasers[s.sensor_id].x_m for s in ss],
-        window_ns=win,
-    )
-    return p, rec
+def record_of(c, pid):
+    return next(p for p in c.manifest.passages if p.id == pid), campaign_record(c, pid)
 
 
 def model_of(c, p, rec):
-    m = c.manifest
-    train = Train.from_manifest(p.train, m.trains[p.train].model_dump())
-    track = Beam(m.bridge.track.mass_per_length_kg_m, m.bridge.track.EI_Nm2)
     ei0 = 1.30e11  # about what beam updating gives from the ambient record
-    case = BridgeCase(
-        m.bridge.span_m,
-        m.bridge.mass_per_length_kg_m,
-        ei0,
-        train,
-        p.speed_kmh / 3.6,
-        (rec.x_m,),
-        track,
-    )
+    case = BridgeCase.for_passage(c.manifest, p.id, ei0, (rec.x_m,))
     return Model(
         case, ["bridge_damping"], base={"EI_Nm2": ParamSetting(ei0, True, (0.65e11, 1.95e11))}
     )
