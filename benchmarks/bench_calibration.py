@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 import scipy.integrate
@@ -24,8 +25,11 @@ import scipy.integrate
 from pipeline.calibration.fit import calibrate
 from pipeline.calibration.paper_study import T_ENTRY_S, TABLE2, paper_model, study_axis, table4
 from pipeline.ingest.campaign import read_campaign
+from pipeline.physics.effects import ParamSetting
 from pipeline.physics.lti import state_matrices
+from pipeline.physics.model import BridgeCase, Model
 from pipeline.physics.trains import nodal_loads
+from pipeline.signal.passage import campaign_record
 
 
 def sobol(n: int) -> dict:
@@ -79,15 +83,15 @@ def _rk45_seconds_per_run(model, t: np.ndarray, window_s: float = 0.3) -> float:
 
 
 def calibration() -> dict | None:
-    from tests.calibration.test_sample_campaign_fit import model_of, record_of
-    from tests.conftest import SHARED_DATA
-
-    folder = SHARED_DATA / "sample-campaign"
+    folder = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "sample-campaign"
     if not folder.is_dir():
         return None
     c = read_campaign(folder)
-    p, rec = record_of(c, "P1")
-    model = model_of(c, p, rec)
+    rec = campaign_record(c, "P1")
+    case = BridgeCase.for_passage(c.manifest, "P1", 1.30e11, (rec.x_m,))
+    model = Model(
+        case, ["bridge_damping"], base={"EI_Nm2": ParamSetting(1.30e11, True, (0.65e11, 1.95e11))}
+    )
     t0 = time.perf_counter()
     cal = calibrate(model, rec)
     ours = time.perf_counter() - t0
