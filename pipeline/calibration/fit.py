@@ -187,7 +187,7 @@ def _richardson_shift(fun: _Residual, res, h_m: float) -> np.ndarray:
 def _search(
     fun_coarse: _Residual,
     fun_fast: _Residual,
-    fun_exact: _Residual,
+    fun_exact: _Residual | None,
     x0: np.ndarray,
     method: str,
     seed: int,
@@ -210,8 +210,10 @@ def _search(
         x0 = de.x
     res = _least_squares(fun_fast, x0)
     nfev += res.nfev
-    res = _least_squares(fun_exact, res.x, max_nfev=50)
-    return res, nfev + res.nfev
+    if fun_exact is not None:
+        res = _least_squares(fun_exact, res.x, max_nfev=50)
+        nfev += res.nfev
+    return res, nfev
 
 
 def calibrate(
@@ -228,6 +230,8 @@ def calibrate(
     sobol_n: int = 32,
     de_options: Mapping[str, object] | None = None,
     richardson: bool = True,
+    start_values: Mapping[str, float] | None = None,
+    exact_polish: bool = True,
 ) -> Calibration:
     """Fit a model's free parameters to a passage record.
 
@@ -257,13 +261,20 @@ def calibrate(
         Overrides of the differential evolution settings.
     richardson : bool
         Remove the grid's leading discretization error from the values (see
-        :func:`_richardson_shift`); the error measures are then those of the half-spacing grid.
+        :func:`_richardson_shift`); the simulated record and the error measures are then the
+        Richardson extrapolation ``(4 y_{h/2} - y_h) / 3`` at those values.
+    start_values : mapping, optional
+        Starting values (e.g. a parent version's calibration); keys the model lacks are ignored.
+    exact_polish : bool
+        End the search on the untruncated solver (else the truncated one, whose error is a
+        hundredth of the laser noise: enough for a diagnosis refit).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if uncertainty not in UNCERTAINTY:
         raise ValueError(f"uncertainty must be one of {UNCERTAINTY}, got {uncertainty!r}")
     start, space = _start_and_space(model, record, fit, t_entry_window_s)
+    start.update({k: float(v) for k, v in (start_values or {}).items() if k in start})
 
     def assign(x: np.ndarray) -> list[dict[str, float]]:
         return [{**start, **space.as_dict(x)}]
@@ -272,13 +283,14 @@ def calibrate(
     coarse = _Residual([model.with_truncation(FAST)], [_decimated(record)], space, assign)
     exact = _Residual([model], [record], space, assign)
     x0 = space.to_unit([start[k] for k in space.keys])
-    res, nfev = _search(coarse, fast, exact, x0, method, seed, de_options)
+    res, nfev = _search(coarse, fast, exact if exact_polish else None, x0, method, seed, de_options)
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
-    best = space.from_unit(res.x) + shift
+    best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     values = {**start, **space.as_dict(best)}
     if richardson:
         fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
-        sim = fine.simulate(space.to_unit(best))[0]
+        x_best = space.to_unit(best)
+        sim = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
     else:
         sim = exact.simulate(res.x)[0]
     ok = np.isfinite(record.w_m)

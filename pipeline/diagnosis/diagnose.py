@@ -1,0 +1,195 @@
+"""Diagnose one passage under one calibrated model version (ARCHITECTURE.md section 5)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.stats
+
+from pipeline.calibration.fit import Calibration, calibrate
+from pipeline.diagnosis.ranking import Candidate, scan
+from pipeline.diagnosis.residual import (
+    Band,
+    Whitener,
+    Window,
+    residual_bands,
+    residual_windows,
+)
+from pipeline.physics.assembly import natural_frequencies
+from pipeline.physics.model import Model
+from pipeline.signal.passage import PassageRecord
+
+#: Family-wise false-alarm level of the verdict (Bonferroni over the candidates scanned).
+ALPHA = 0.01
+#: Above this multiple of the noise floor a model is never declared complete.
+COMPLETE_RATIO = 1.5
+
+
+@dataclass
+class Diagnosis:
+    """What the residual says: where the model fails and which effect is missing."""
+
+    error: float
+    correlation: float
+    noise_floor: float
+    windows: list[Window]
+    bands: list[Band]
+    candidates: list[Candidate]
+    verdict: str
+    reason: str
+    residual_m: np.ndarray
+    t_rel_s: np.ndarray
+    best_refit: Calibration | None = None
+    whitener: Whitener | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        """The ``ballast diagnose --json`` keys (without passage and model_version)."""
+        return {
+            "error": self.error,
+            "correlation": self.correlation,
+            "noise_floor": self.noise_floor,
+            "windows": [vars(w) for w in self.windows],
+            "bands": [vars(b) for b in self.bands],
+            "candidates": [c.as_json() for c in self.candidates],
+            "verdict": self.verdict,
+            "reason": self.reason,
+        }
+
+
+def _whitened_chi2(whiten: Whitener, residual_m: np.ndarray) -> float:
+    e = whiten(residual_m)
+    return float(e @ e) / whiten.sigma_m**2
+
+
+def diagnose(
+    model: Model,
+    record: PassageRecord,
+    calibration: Calibration,
+    *,
+    n_refit: int = 3,
+    alpha: float = ALPHA,
+    seed: int = 0,
+) -> Diagnosis:
+    """Residual windows and bands, the ranking of absent effects, and the verdict.
+
+    Parameters
+    ----------
+    model : Model
+        The model version, calibrated.
+    record : PassageRecord
+        The passage.
+    calibration : Calibration
+        The model's calibration on this record (its values and simulated record).
+    n_refit : int
+        Candidates refitted (the best by score p-value).
+    alpha : float
+        Family-wise false-alarm level of the verdict.
+
+    Returns
+    -------
+    Diagnosis
+        With ``verdict`` an effect name, ``"none"`` (the model explains the record to the noise)
+        or ``"unexplained"`` (the error stays above the noise but no library effect reduces it
+        significantly; ``reason`` says where the residual sits).
+    """
+    values = dict(calibration.values)
+    residual = record.w_m - calibration.simulated_m
+    whiten = Whitener.from_quiet(record.w_m[record.quiet])
+    lc = model.load_case(values)
+    t_rel = record.t_s - values["base.t_entry_s"]
+    windows = residual_windows(
+        t_rel,
+        record.w_m,
+        residual,
+        record.noise_std_m,
+        model.case.train,
+        lc.speed_m_s,
+        model.case.span_m,
+    )
+    f1 = float(natural_frequencies(model.system(values), 1)[0])
+    bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
+    candidates = scan(model, record, values, calibration.fitted, residual, whiten)
+    m = max(len(candidates), 1)
+    chi0 = _whitened_chi2(whiten, residual)
+    n_eff = max(len(residual) - 1, 1)
+    best: tuple[float, Candidate, Calibration] | None = None
+    for cand in candidates[:n_refit]:
+        refit_model = model.with_effect(cand.effect)
+        refit = calibrate(
+            refit_model,
+            record,
+            method="local",
+            identify=False,
+            start_values=values,
+            seed=seed,
+            exact_polish=False,
+        )
+        drop = chi0 - _whitened_chi2(whiten, record.w_m - refit.simulated_m)
+        k = len(refit.fitted) - len(calibration.fitted)
+        k = max(k, 1)
+        cand.refit_error = refit.error
+        cand.params = {
+            key.split(".", 1)[1]: v
+            for key, v in refit.values.items()
+            if key.startswith(f"{cand.effect}.")
+        }
+        cand.std = {
+            key.split(".", 1)[1]: v
+            for key, v in refit.std.items()
+            if key.startswith(f"{cand.effect}.")
+        }
+        cand.refit_p_value = (
+            float(scipy.stats.chi2.sf(max(drop, 0.0), k)) * 0.5 if drop > 0 else 1.0
+        )
+        cand.bic_drop = drop - k * math.log(n_eff)
+        significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0
+        if significant and (best is None or cand.bic_drop > best[0]):
+            best = (cand.bic_drop, cand, refit)
+    refitted = [c for c in candidates if math.isfinite(c.bic_drop)]
+    rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
+    candidates = sorted(refitted, key=lambda c: -c.bic_drop) + rest
+    ratio = calibration.error / calibration.noise_floor
+    if best is not None:
+        cand = best[1]
+        verdict = cand.effect
+        reason = (
+            f"adding {cand.effect} lowers the error from {calibration.error:.4g} to "
+            f"{cand.refit_error:.4g} (noise floor {calibration.noise_floor:.4g}); likelihood "
+            f"ratio p = {cand.refit_p_value:.2g} against {alpha / m:.2g} "
+            f"({alpha:g} over {m} candidates), BIC drop {cand.bic_drop:.1f}"
+        )
+    elif ratio > COMPLETE_RATIO:
+        worst = max(
+            (w for w in windows if math.isfinite(w.error)), key=lambda w: w.error - w.noise_floor
+        )
+        band = max(bands, key=lambda b: b.error - b.noise_floor)
+        verdict = "unexplained"
+        reason = (
+            f"error {ratio:.2f} x the noise floor and no library effect lowers it "
+            f"significantly; the residual sits in window {worst.name} "
+            f"({worst.t_start_s:.2f} to {worst.t_end_s:.2f} s, error {worst.error:.4g}) and in "
+            f"the {band.name} band"
+        )
+    else:
+        verdict = "none"
+        reason = (
+            f"error {ratio:.2f} x the noise floor and no effect lowers it significantly "
+            f"(family-wise level {alpha:g})"
+        )
+    return Diagnosis(
+        calibration.error,
+        calibration.correlation,
+        calibration.noise_floor,
+        windows,
+        bands,
+        candidates,
+        verdict,
+        reason,
+        residual,
+        t_rel,
+        best[2] if best else None,
+        whiten,
+    )
