@@ -188,8 +188,6 @@ def scan(
     own = own_jacobian(model, values, fitted, record.t_s)
     out = []
     for cls in absent_effects(model):
-        if cls.time_varying and not getattr(model, "supports_time_varying", False):
-            continue
         dirs, sides = _directions(model, cls, values, record.t_s)
         s, p, dof, step = score_test(residual_m, own, dirs, sides, whiten)
         out.append(

@@ -25,6 +25,7 @@ from pipeline.physics.effects import (
 )
 from pipeline.physics.fd import Grid
 from pipeline.physics.lti import ExactSolver
+from pipeline.physics.moving_mass import TimeVaryingError, simulate_time_varying
 from pipeline.physics.trains import Train, load_kinks, nodal_loads
 
 #: Spacing (m) of the default grid; see :func:`default_dx` and docs/physics.md for the
@@ -231,10 +232,6 @@ class Model:
                     f"effect {cls.name!r} needs the track's properties: set "
                     "[bridge.track] mass_per_length_kg_m and EI_Nm2 in campaign.toml"
                 )
-        if cls.time_varying:
-            raise EffectError(
-                f"effect {cls.name!r} makes the system time-varying; that solver is not built yet"
-            )
 
     def _declare(
         self,
@@ -433,6 +430,20 @@ class Model:
                 "before it"
             )
         t_run = np.concatenate([t_rel[0] - dt * np.arange(lead, 0, -1), t_rel])
+        riders = forces.riders()
+        if riders.active:
+            if forces.spread_m > 0:
+                raise EffectError(
+                    "load_dispersion cannot be combined with train_mass or vehicle_suspension "
+                    "(the time-varying path loads points)"
+                )
+            try:
+                w = simulate_time_varying(
+                    self.system(v), forces.forces(), forces.speed_m_s, t_run, riders, x_out
+                )[:, lead:]
+            except TimeVaryingError as exc:
+                raise EffectError(str(exc)) from None
+            return self._measure(t_rel, w, v)
         solver = self.solver(v)
         args = (forces.forces(), forces.speed_m_s, t_run, self.grid.x_nodes)
         u = nodal_loads(*args, spread_m=forces.spread_m, sparse=True)

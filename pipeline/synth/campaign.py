@@ -3,8 +3,8 @@
 Ambient records of two chains of seven accelerometers (miniSEED, Steim2, GPS flags, a small
 offset between the chains) over known bending and torsional modes, and laser records of train
 passages simulated by the physics model with chosen effects switched on (C-Box captures or
-sensorTOOL exports).  The passages are simulated on a finer grid than a fit uses (half the
-default spacing), so a fit of the same model does not meet its own discretization.  The truth
+sensorTOOL exports).  The passages are simulated on a finer grid than a fit uses (a quarter
+of the default spacing), so a fit of the same model does not meet its own discretization.  The truth
 (modes, shapes, effects and their values, entry times) is written outside the campaign folder.
 """
 
@@ -154,7 +154,8 @@ def _toml_value(v) -> str:
 def simulate_passage(
     spec: SynthSpec, p: PassageSpec
 ) -> tuple[np.ndarray, np.ndarray, Model, float]:
-    """A passage's true midspan deflection, on a grid twice as fine as the fit's default.
+    """A passage's true midspan deflection, on a grid four times as fine as the fit's default
+    (the fit's Richardson step looks at twice as fine: the truth is on neither of its grids).
 
     Returns the time axis (s, 1 kHz, train front at x = 0 at ``p.lead_s``), the deflection (m),
     the model that made it and the true speed (m/s).
@@ -165,7 +166,7 @@ def simulate_passage(
         spec.span_m, spec.mass_kg_m, spec.EI_Nm2, train, true_speed, (spec.span_m / 2,), spec.track
     )
     model = Model(
-        case, [(name, dict(vals)) for name, vals in p.effects], dx_m=default_dx(spec.span_m) / 2
+        case, [(name, dict(vals)) for name, vals in p.effects], dx_m=default_dx(spec.span_m) / 4
     )
     t_clear = clearing_time_s(model.load_case().forces(), true_speed, spec.span_m)
     n = round((p.lead_s + t_clear + p.tail_s) * 1000)

@@ -124,6 +124,8 @@ class LoadCase:
         Factor on every load.
     spread_m : float
         Width over which each force is spread along the deck (m).
+    mass_fraction, sprung_fraction, body_freq_Hz, body_zeta : float
+        What moves with the loads (:class:`pipeline.physics.moving_mass.Riders`).
     """
 
     train: Train
@@ -131,6 +133,16 @@ class LoadCase:
     axles: bool = False
     scale: float = 1.0
     spread_m: float = 0.0
+    mass_fraction: float = 0.0
+    sprung_fraction: float = 0.0
+    body_freq_Hz: float = 1.5
+    body_zeta: float = 0.2
+
+    def riders(self):
+        """The masses and bodies moving with the loads."""
+        from pipeline.physics.moving_mass import Riders
+
+        return Riders(self.mass_fraction, self.sprung_fraction, self.body_freq_Hz, self.body_zeta)
 
     def forces(self) -> Forces:
         """The moving forces of this case."""

@@ -1,7 +1,8 @@
 """The built-in effect library (ARCHITECTURE.md section 4).
 
 Each class states its signature: what it does to a midspan deflection record, and where.
-``vehicle_suspension`` and ``train_mass`` (time-varying systems) are not implemented yet.
+``vehicle_suspension`` and ``train_mass`` make the system time-varying: the model then runs
+the time-stepping path of :mod:`pipeline.physics.moving_mass`.
 """
 
 from __future__ import annotations
@@ -194,3 +195,67 @@ class SensorDrift(Effect):
 
     def output(self, t_s: np.ndarray, w_m: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
         return w_m + (p["offset_m"] + p["drift_m_s"] * t_s)[None, :]
+
+
+@register
+@dataclass(frozen=True)
+class TrainMass(Effect):
+    """The axles' mass moving with them: the train's inertia on the deck."""
+
+    name = "train_mass"
+    category = "load"
+    params = (
+        Param(
+            "mass_fraction",
+            "1",
+            0.3,
+            (0.0, 1.0),
+            0.0,
+            "mass moving with each contact point, as a fraction of its load / g",
+        ),
+    )
+    summary = "the axles' mass moving with them (lowers f1 while the train is on the span)"
+    signature = (
+        "lowers the first-mode frequency while the train is on the span: the oscillation "
+        "during the transit windows drifts out of phase, the after window is unchanged "
+        "(band: first_mode)"
+    )
+    time_varying = True
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(mass_fraction=p["mass_fraction"])
+
+
+@register
+@dataclass(frozen=True)
+class VehicleSuspension(Effect):
+    """Sprung car bodies on the moving axles (a quarter-car per load point)."""
+
+    name = "vehicle_suspension"
+    category = "load"
+    params = (
+        Param("body_freq_Hz", "Hz", 1.5, (0.5, 6.0), 1.5, "body frequency on its suspension"),
+        Param("body_zeta", "1", 0.2, (0.02, 0.6), 0.2, "damping ratio of the suspension"),
+        Param(
+            "sprung_fraction",
+            "1",
+            0.7,
+            (0.0, 1.0),
+            0.0,
+            "sprung body mass, as a fraction of each load / g",
+        ),
+    )
+    summary = "sprung car bodies on the moving axles (neutral: sprung_fraction 0)"
+    signature = (
+        "the bodies absorb part of the bridge's first-mode oscillation while they are on it "
+        "and bounce at their own frequency: the transit windows' dynamic part shrinks and "
+        "shifts (band: first_mode, some quasi_static)"
+    )
+    time_varying = True
+
+    def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
+        return case.with_(
+            sprung_fraction=p["sprung_fraction"],
+            body_freq_Hz=p["body_freq_Hz"],
+            body_zeta=p["body_zeta"],
+        )
