@@ -7,9 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ballast.commands import diagnose
 from ballast.output import InputError, emit_json, progress_bar
+from pipeline.diagnosis.ranking import BUILT_IN
 from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
+from pipeline.physics.effects.contract import check_effect
 from pipeline.physics.model import Model
 from pipeline.physics.model_file import load_model_version
 from pipeline.physics.velocity import DEFAULT_ZETAS, PAPER_SPEEDS_KMH, velocity_study
@@ -50,10 +53,20 @@ def cmd_model_check(args: argparse.Namespace) -> int:
     }
     if model is not None:
         out["h_m"] = model.grid.h
+    user = [cls for cls, _ in version.effects if cls.__module__ != BUILT_IN]
+    out["contract"] = {cls.name: check_effect(cls, paper.paper_case()) for cls in user}
+    broken = {k: v for k, v in out["contract"].items() if v}
+    if broken:
+        raise InputError(
+            f"{args.model}: user effect(s) break the contract: "
+            + "; ".join(f"{k}: {', '.join(v)}" for k, v in broken.items())
+        )
     if args.json:
         emit_json(out)
         return 0
     print(f"{args.model}: model {version.version_id} ({version.name or 'unnamed'})")
+    for name in out["contract"]:
+        print(f"  user effect {name}: keeps the contract")
     for e in out["effects"]:
         print(
             f"  {e['name']}: "
@@ -122,6 +135,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--paper", action="store_true", help="also build it on the paper's case")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=cmd_model_check)
+    diagnose.add_parsers(sub, msub)
 
     p = sub.add_parser("velocity-study", help="dynamic amplification against train speed")
     p.add_argument("--campaign", help="campaign id (needs an ingested campaign)")

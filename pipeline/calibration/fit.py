@@ -331,6 +331,35 @@ def calibrate(
     )
 
 
+def evaluate(
+    model: Model,
+    record: PassageRecord,
+    values: Mapping[str, float],
+    fitted: Sequence[str],
+    std: Mapping[str, float] | None = None,
+) -> Calibration:
+    """A stored calibration brought back: the Richardson-extrapolated record at ``values``
+    (as :func:`calibrate` reports it) and its error measures, without searching."""
+    v = model.values({k: x for k, x in values.items() if k in model.values()})
+    sim = (
+        4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0]
+        - model.simulate(record.t_s, v)[0]
+    ) / 3.0
+    ok = np.isfinite(record.w_m)
+    return Calibration(
+        v,
+        dict(std or {}),
+        list(fitted),
+        error_eq25(record.w_m, sim),
+        cosine_eq19(record.w_m, sim),
+        noise_floor(record.w_m, record.noise_std_m),
+        sim,
+        _n_eff((sim - record.w_m)[ok]),
+        2,
+        notes=list(model.notes),
+    )
+
+
 def _start_and_space(
     model: Model, record: PassageRecord, fit: Sequence[str] | None, window_s: float
 ) -> tuple[dict[str, float], ParameterSpace]:

@@ -23,6 +23,8 @@ from pipeline.signal.passage import PassageRecord
 
 #: Family-wise false-alarm level of the verdict (Bonferroni over the candidates scanned).
 ALPHA = 0.01
+#: Candidates whose score test gives a p-value above this are not refitted (nothing to gain).
+REFIT_P = 0.05
 #: Above this multiple of the noise floor a model is never declared complete.
 COMPLETE_RATIO = 1.5
 
@@ -111,12 +113,16 @@ def diagnose(
     )
     f1 = float(natural_frequencies(model.system(values), 1)[0])
     bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
-    candidates = scan(model, record, values, calibration.fitted, residual, whiten)
+    notes: list[str] = []
+    candidates = scan(model, record, values, calibration.fitted, residual, whiten, notes)
     m = max(len(candidates), 1)
     chi0 = _whitened_chi2(whiten, residual)
     n_eff = max(len(residual) - 1, 1)
     best: tuple[float, Candidate, Calibration] | None = None
-    for cand in candidates[:n_refit]:
+    promising = [c for c in candidates if c.p_value < REFIT_P]
+    if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
+        promising = candidates  # far from the noise: refit the best few whatever their scores
+    for cand in promising[:n_refit]:
         refit_model = model.with_effect(cand.effect)
         refit = calibrate(
             refit_model,
@@ -192,4 +198,5 @@ def diagnose(
         t_rel,
         best[2] if best else None,
         whiten,
+        notes,
     )

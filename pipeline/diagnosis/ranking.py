@@ -28,6 +28,7 @@ import scipy.stats
 
 from pipeline.diagnosis.residual import Whitener
 from pipeline.physics.effects import Effect, EffectError, registered_effects
+from pipeline.physics.effects.contract import check_effect
 from pipeline.physics.model import FAST, Model
 from pipeline.signal.passage import PassageRecord
 
@@ -67,8 +68,13 @@ class Candidate:
         }
 
 
-def absent_effects(model: Model) -> list[type[Effect]]:
-    """Registered effects the model lacks and could take (requirements met)."""
+BUILT_IN = "pipeline.physics.effects.library"
+
+
+def absent_effects(model: Model, notes: list[str] | None = None) -> list[type[Effect]]:
+    """Registered effects the model lacks and could take (requirements met); a user's effect
+    (from a plugin or an entry point) must first keep the contract, else it is left out with a
+    note."""
     have = {cls.name for cls in model.effects}
     out = []
     for cls in sorted(registered_effects(), key=lambda c: c.name):
@@ -78,6 +84,12 @@ def absent_effects(model: Model) -> list[type[Effect]]:
             model.with_effect(cls)
         except EffectError:
             continue
+        if cls.__module__ != BUILT_IN:
+            problems = check_effect(cls, model.case)
+            if problems:
+                if notes is not None:
+                    notes.append(f"user effect {cls.name!r} left out: " + "; ".join(problems))
+                continue
         out.append(cls)
     return out
 
@@ -183,11 +195,12 @@ def scan(
     fitted: list[str],
     residual_m: np.ndarray,
     whiten: Whitener,
+    notes: list[str] | None = None,
 ) -> list[Candidate]:
     """Score every absent effect; candidates sorted by p-value (smallest first)."""
     own = own_jacobian(model, values, fitted, record.t_s)
     out = []
-    for cls in absent_effects(model):
+    for cls in absent_effects(model, notes):
         dirs, sides = _directions(model, cls, values, record.t_s)
         s, p, dof, step = score_test(residual_m, own, dirs, sides, whiten)
         out.append(

@@ -172,3 +172,81 @@ def plot_sobol(indices: dict, path: str | Path, *, title: str = "") -> Path:
         ax.legend(fontsize=8)
     fig.suptitle(title or "Sobol indices (bars: estimate, whiskers: 95 % interval)")
     return _save(fig, path)
+
+
+def plot_diagnosis(diagnosis, record, simulated_m, path: str | Path, *, title: str = "") -> Path:
+    """Measured, simulated and the best candidate's refit above; the residual with the windows
+    shaded below (the window names on top: where the model fails, the residual leaves the
+    +-2 sigma band)."""
+    import numpy as np
+
+    t = diagnosis.t_rel_s
+    fig, (ax, ax_r) = plt.subplots(
+        2,
+        1,
+        figsize=(10, 5.6),
+        sharex=True,
+        gridspec_kw={"height_ratios": [2, 1.2]},
+        constrained_layout=True,
+    )
+    ax.plot(t, 1e3 * record.w_m, color="0.45", lw=0.8, label="measured")
+    ax.plot(t, 1e3 * simulated_m, color="tab:red", lw=1.0, label="model")
+    best = diagnosis.best_refit
+    if best is not None:
+        ax.plot(
+            t,
+            1e3 * best.simulated_m,
+            color="tab:green",
+            lw=1.0,
+            ls="--",
+            label=f"with {diagnosis.verdict} (refit)",
+        )
+    ax.set_ylabel("midspan w (mm, up)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title or f"verdict: {diagnosis.verdict}")
+    r = 1e6 * diagnosis.residual_m
+    sigma = 1e6 * record.noise_std_m
+    ax_r.axhspan(-2 * sigma, 2 * sigma, color="tab:blue", alpha=0.15, lw=0)
+    for i, w in enumerate(diagnosis.windows):
+        if w.name.startswith("transit") and i % 2:
+            ax_r.axvspan(w.t_start_s, w.t_end_s, color="0.9", lw=0, zorder=0)
+    ax_r.plot(t, r, color="k", lw=0.5)
+    worst = max((w for w in diagnosis.windows if np.isfinite(w.error)), key=lambda w: w.error)
+    ax_r.axvspan(worst.t_start_s, worst.t_end_s, color="tab:orange", alpha=0.2, lw=0)
+    ax_r.annotate(
+        f"largest window error: {worst.name}",
+        (worst.t_start_s, ax_r.get_ylim()[1]),
+        va="top",
+        fontsize=8,
+    )
+    ax_r.set_ylabel("residual (um)")
+    ax_r.set_xlabel("time from the train's entry (s)")
+    return _save(fig, path)
+
+
+def plot_ledger(rows: list[dict], path: str | Path, *, noise_floor: dict | None = None) -> Path:
+    """Eq. 25 error of each model version per passage, in the order they were calibrated: the
+    error should fall towards the noise floor (dotted) version after version."""
+    passages = sorted({r["passage"] for r in rows})
+    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    for pid in passages:
+        mine = sorted((r for r in rows if r["passage"] == pid), key=lambda r: r["created_at"])
+        xs = range(1, len(mine) + 1)
+        line = ax.plot(xs, [r["error"] for r in mine], marker="o", label=pid)[0]
+        for x, r in zip(xs, mine, strict=True):
+            ax.annotate(
+                r["model_name"] or r["model_version"][:8],
+                (x, r["error"]),
+                fontsize=7,
+                rotation=20,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
+        if noise_floor and pid in noise_floor:
+            ax.axhline(noise_floor[pid], color=line.get_color(), ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("model version (in calibration order)")
+    ax.set_ylabel("Eq. 25 error")
+    ax.legend(fontsize=8)
+    ax.set_title("Ledger: error per version (dotted: the noise floor)")
+    return _save(fig, path)

@@ -1,0 +1,253 @@
+"""``ballast diagnose``, ``ballast model add`` and ``ballast ledger``: see where a model fails,
+add the effect the diagnosis names, and watch the error fall version after version."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import pyarrow as pa
+
+from ballast.commands.calibrate import write_calibration
+from ballast.commands.passages import PassageJob
+from ballast.output import InputError, add_store_argument, emit_json
+from pipeline.calibration.fit import calibrate, evaluate
+from pipeline.diagnosis import diagnose
+from pipeline.physics.effects import EffectError, get_effect
+from pipeline.physics.model_file import load_model_version
+from pipeline.report.figures import plot_diagnosis, plot_ledger
+from pipeline.signal.passage import PassageError
+from schemas.model_spec import ModelFileError
+from schemas.tables import RESULTS
+from storage.delta import Store
+from storage.raw import NotInStore
+
+
+def _stored_calibration(job: PassageJob):
+    rows = [
+        r
+        for r in job.store.read("calibrations").to_pylist()
+        if r["campaign"] == job.campaign
+        and r["passage"] == job.passage.id
+        and r["model_version"] == job.version.version_id
+    ]
+    if not rows:
+        return None
+    params = json.loads(max(rows, key=lambda r: r["created_at"])["params"])
+    values = {k: v["value"] for k, v in params.items()}
+    fitted = [k for k, v in params.items() if v.get("fitted", v.get("std") is not None)]
+    std = {k: v["std"] for k, v in params.items() if v.get("std") is not None}
+    return evaluate(job.model, job.record, values, fitted, std)
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """Diagnose one passage under one model version (calibrating it first if needed)."""
+    store = Store(args.store)
+    notes = []
+    try:
+        job = PassageJob(store, args.campaign, args.passage, args.model)
+        cal = _stored_calibration(job)
+        if cal is None:
+            notes.append(
+                "not calibrated yet: calibrated now (calibrations and ledger rows written)"
+            )
+            cal = calibrate(job.model, job.record, identify=False)
+            write_calibration(job, cal)
+        d = diagnose(job.model, job.record, cal)
+    except (NotInStore, PassageError) as exc:
+        raise InputError(str(exc)) from None
+    figure = plot_diagnosis(
+        d,
+        job.record,
+        cal.simulated_m,
+        job.figure_path("diagnosis"),
+        title=(
+            f"{job.campaign} {job.passage.id}, model {job.version.name}: error "
+            f"{d.error:.4g} ({d.error / d.noise_floor:.2f} x noise floor); verdict {d.verdict}"
+        ),
+    )
+    body = d.as_json()
+    out = {
+        "passage": job.passage.id,
+        "model_version": job.version.version_id,
+        **body,
+        "notes": notes + cal.notes + d.notes,
+        "figure": str(figure),
+    }
+    row = {
+        **job.provenance(),
+        "error": d.error,
+        "correlation": d.correlation,
+        "noise_floor": d.noise_floor,
+        "verdict": d.verdict,
+        "report": json.dumps({k: v for k, v in body.items()}, default=float),
+    }
+    store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
+    if args.json:
+        emit_json(out)
+        return 0
+    for note in out["notes"]:
+        print(f"note: {note}")
+    print(
+        f"passage {job.passage.id}, model {job.version.name} ({job.version.version_id}): "
+        f"error {d.error:.4g} = {d.error / d.noise_floor:.2f} x the noise floor "
+        f"{d.noise_floor:.4g}; Eq. 19 cosine {d.correlation:.5f}"
+    )
+    worst = sorted((w for w in d.windows if math.isfinite(w.error)), key=lambda w: -w.error)[:3]
+    print("  where: " + ", ".join(f"{w.name} {w.error / w.noise_floor:.2f}x" for w in worst))
+    print("  bands: " + ", ".join(f"{b.name} {b.error:.3g}" for b in d.bands))
+    print("  candidates (best first):")
+    for c in d.candidates[:5]:
+        refit = f", refit error {c.refit_error:.4g}" if math.isfinite(c.refit_error) else ""
+        print(f"    {c.effect:<22} score {c.score:.3g} (p {c.p_value:.2g}){refit}")
+    print(f"  verdict: {d.verdict}: {d.reason}")
+    if d.verdict not in ("none", "unexplained"):
+        print(f"  next: ballast model add {args.model} {d.verdict}")
+    print(f"  figure: {figure}")
+    return 0
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float | int):
+        return repr(float(v)) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _entry(e) -> str:
+    parts = [f"value = {_toml_value(e.value)}", f"fit = {_toml_value(e.fit)}"]
+    parts.append(f"bounds = {_toml_value(list(e.bounds))}")
+    return "{ " + ", ".join(parts) + " }"
+
+
+def cmd_model_add(args: argparse.Namespace) -> int:
+    """Write the next model version: the parent's effects plus ``effect``, its parameters
+    set to be fitted."""
+    parent = load_model_version(args.model)
+    try:
+        cls = get_effect(args.effect)
+    except EffectError as exc:
+        raise ModelFileError(f"{args.model}: cannot add {args.effect!r}: {exc}") from None
+    if any(c.name == cls.name for c, _ in parent.effects):
+        raise ModelFileError(f"{args.model}: the model already has {cls.name!r}")
+    spec = parent.spec
+    out = args.out or args.model.with_name(f"{args.model.stem}+{cls.name}.toml")
+    out = Path(out)
+    rel = os.path.relpath(args.model.parent.resolve(), out.parent.resolve())
+    lines = [
+        f"name = {_toml_value((spec.name or args.model.stem) + '+' + cls.name)}",
+        f"parent = {_toml_value(parent.version_id)}",
+    ]
+    if spec.dx_m is not None:
+        lines.append(f"dx_m = {_toml_value(spec.dx_m)}")
+    if spec.plugins:
+        lines.append(f"plugins = {_toml_value([str(Path(rel) / p) for p in spec.plugins])}")
+    if spec.base:
+        lines.append("[base]")
+        for k, e in spec.base.items():
+            fields = {"value": e.value, "fit": e.fit, "bounds": e.bounds}
+            kept = ", ".join(
+                f"{n} = {_toml_value(list(x) if n == 'bounds' else x)}"
+                for n, x in fields.items()
+                if x is not None
+            )
+            lines.append(f"{k} = {{ {kept} }}")
+    for c, settings in parent.effects:
+        lines.append(f"[effects.{c.name}]")
+        lines.extend(f"{k} = {_entry(s)}" for k, s in settings.items())
+    lines.append(f"[effects.{cls.name}]")
+    for p in cls.params:
+        lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    try:
+        child = load_model_version(tmp)
+    except ModelFileError:
+        tmp.unlink()
+        raise
+    tmp.replace(out)
+    result = {
+        "model": str(out),
+        "model_version": load_model_version(out).version_id,
+        "parent": parent.version_id,
+        "added": cls.name,
+        "name": child.name,
+    }
+    if args.json:
+        emit_json(result)
+    else:
+        print(
+            f"{out}: model {result['model_version']} = {parent.version_id} + {cls.name} "
+            f"(its parameters fitted); next: ballast calibrate ... --model {out}"
+        )
+    return 0
+
+
+def cmd_ledger(args: argparse.Namespace) -> int:
+    """Error per model version per passage."""
+    store = Store(args.store)
+    rows = [r for r in store.read("ledger").to_pylist() if r["campaign"] == args.campaign]
+    if not rows:
+        raise InputError(f"campaign {args.campaign!r} has no ledger rows: run ballast calibrate")
+    floors = {}
+    for r in store.read("calibrations").to_pylist():
+        if r["campaign"] == args.campaign:
+            floors[r["passage"]] = r["noise_floor"]
+    rows.sort(key=lambda r: (r["passage"], r["created_at"]))
+    figure = plot_ledger(
+        rows, store.root / "figures" / args.campaign / "ledger.png", noise_floor=floors
+    )
+    out_rows = [
+        {
+            "passage": r["passage"],
+            "model_version": r["model_version"],
+            "model_name": r["model_name"],
+            "parent": r["parent"],
+            "error": r["error"],
+            "correlation": r["correlation"],
+            "created_at": r["created_at"].isoformat(),
+        }
+        for r in rows
+    ]
+    if args.json:
+        emit_json({"campaign": args.campaign, "rows": out_rows, "figure": str(figure)})
+        return 0
+    for pid in sorted({r["passage"] for r in out_rows}):
+        print(f"passage {pid} (noise floor {floors.get(pid, float('nan')):.4g}):")
+        for r in (x for x in out_rows if x["passage"] == pid):
+            print(
+                f"  {r['model_version']}  {r['model_name'] or '':<40} error {r['error']:.4g}  "
+                f"parent {r['parent'] or '-'}"
+            )
+    print(f"figure: {figure}")
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction, model_sub: argparse._SubParsersAction) -> None:
+    """Register ``ballast diagnose``, ``ballast ledger`` and ``ballast model add``."""
+    p = sub.add_parser("diagnose", help="where a model fails on a passage, and what is missing")
+    p.add_argument("campaign")
+    p.add_argument("--passage", required=True, help="passage id")
+    p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
+    add_store_argument(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_diagnose)
+    p = sub.add_parser("ledger", help="error per model version per passage")
+    p.add_argument("campaign")
+    add_store_argument(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_ledger)
+    a = model_sub.add_parser("add", help="write the next model version with one more effect")
+    a.add_argument("model", type=Path, help="MODEL.toml")
+    a.add_argument("effect", help="effect name (ballast effects lists them)")
+    a.add_argument("--out", type=Path, help="NEW.toml (default: MODEL+EFFECT.toml beside it)")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=cmd_model_add)

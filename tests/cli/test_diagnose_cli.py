@@ -1,0 +1,161 @@
+"""The loop through the command line on a synthetic campaign with a hidden laser drift:
+diagnose names it, ``model add`` writes the next version, calibrate fills its ledger row and the
+error falls to the noise; a user's effect in a module next to the model file is
+contract-checked and ranked with the built-in ones."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
+from storage.delta import Store
+
+USER_EFFECT = '''
+from dataclasses import dataclass
+
+from pipeline.physics.effects import Effect, Param, register
+
+
+@register
+@dataclass(frozen=True)
+class LaserGain(Effect):
+    """A gain error of the lasers (a user's effect for the test)."""
+
+    name = "laser_gain"
+    category = "measurement"
+    params = (Param("gain", "1", 0.0, (-0.1, 0.1), 0.0, "relative gain error"),)
+    summary = "the lasers read w (1 + gain)"
+    signature = "scales the whole record"
+
+    def output(self, t_s, w_m, p):
+        return w_m * (1.0 + p["gain"])
+'''
+
+
+def run(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "ballast", *args], capture_output=True, text=True, timeout=900
+    )
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    root = tmp_path_factory.mktemp("loop")
+    spec = SynthSpec(
+        campaign_id="drift-span",
+        passages=(
+            PassageSpec(
+                "P1",
+                110.0,
+                effects=(
+                    ("bridge_damping", {"zeta": 0.02}),
+                    ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2.5e-6}),
+                ),
+            ),
+        ),
+    )
+    write_synthetic_campaign(root / "camp", root / "truth.json", spec, seed=3)
+    store = str(root / "store")
+    for args in (
+        ("ingest", str(root / "camp")),
+        ("oma", "drift-span"),
+        ("update-beam", "drift-span", "--modes", "1"),
+    ):
+        r = run(*args, "--store", store)
+        assert r.returncode == 0, r.stderr
+    (root / "my_effects.py").write_text(USER_EFFECT)
+    model = root / "base.toml"
+    model.write_text(
+        'name = "base"\nplugins = ["my_effects.py"]\n[base]\nEI_Nm2 = { fit = true }\n'
+        "[effects.bridge_damping]\n"
+    )
+    return root, store, model
+
+
+def test_diagnose_add_calibrate_ledger(campaign):
+    root, store, model = campaign
+    r = run("model", "check", str(model), "--json")
+    assert r.returncode == 0, r.stderr
+    # the user's effect is not in this model, so it is checked when diagnose ranks it
+    r = run(
+        "diagnose",
+        "drift-span",
+        "--passage",
+        "P1",
+        "--model",
+        str(model),
+        "--store",
+        store,
+        "--json",
+    )
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert set(d) >= {
+        "passage",
+        "model_version",
+        "error",
+        "correlation",
+        "noise_floor",
+        "windows",
+        "bands",
+        "candidates",
+        "verdict",
+    }
+    assert [w["name"] for w in d["windows"]][:2] == ["before", "transit_1"]
+    assert [b["name"] for b in d["bands"]] == ["quasi_static", "first_mode", "higher"]
+    for c in d["candidates"]:
+        assert set(c) >= {"effect", "score", "p_value", "expected_error", "refit_error", "params"}
+    assert "laser_gain" in {c["effect"] for c in d["candidates"]}
+    assert d["verdict"] == "sensor_drift"
+    assert d["error"] > 1.5 * d["noise_floor"]
+    r = run("model", "add", str(model), "sensor_drift", "--json")
+    assert r.returncode == 0, r.stderr
+    added = json.loads(r.stdout)
+    assert added["parent"] == d["model_version"] and added["added"] == "sensor_drift"
+    r = run(
+        "calibrate",
+        "drift-span",
+        "--passage",
+        "P1",
+        "--model",
+        added["model"],
+        "--store",
+        store,
+        "--json",
+    )
+    assert r.returncode == 0, r.stderr
+    cal = json.loads(r.stdout)
+    assert cal["error"] < 1.5 * cal["noise_floor"]
+    drift = cal["params"]["sensor_drift.drift_m_s"]
+    assert abs(drift["value"] - 2.5e-6) < 3 * drift["std"]
+    r = run("ledger", "drift-span", "--store", store, "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["rows"]
+    assert [x["model_version"] for x in rows] == [d["model_version"], added["model_version"]]
+    assert rows[1]["error"] < rows[0]["error"] / 2
+    assert rows[1]["parent"] == rows[0]["model_version"]
+    # the next round: nothing left to find
+    r = run(
+        "diagnose",
+        "drift-span",
+        "--passage",
+        "P1",
+        "--model",
+        added["model"],
+        "--store",
+        store,
+        "--json",
+    )
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["verdict"] == "none"
+    assert Store(store).read("diagnoses").num_rows == 2
+
+
+def test_bad_effect_and_duplicates_are_refused(campaign):
+    _, _, model = campaign
+    r = run("model", "add", str(model), "sensor_drfit")
+    assert r.returncode == 2 and "sensor_drift" in r.stderr
+    r = run("model", "add", str(model), "bridge_damping")
+    assert r.returncode == 2 and "already has 'bridge_damping'" in r.stderr
