@@ -74,6 +74,23 @@ def write_calibration(job: PassageJob, cal: Calibration, *, joint: bool = False)
     }
 
 
+def _parent_values(job: PassageJob) -> dict[str, float] | None:
+    """The parent version's latest calibration on this passage: where the search starts."""
+    if not job.version.parent:
+        return None
+    rows = [
+        r
+        for r in job.store.read("calibrations").to_pylist()
+        if r["campaign"] == job.campaign
+        and r["passage"] == job.passage.id
+        and r["model_version"] == job.version.parent
+    ]
+    if not rows:
+        return None
+    params = json.loads(max(rows, key=lambda r: r["created_at"])["params"])
+    return {k: v["value"] for k, v in params.items()}
+
+
 def _print(entry: dict) -> None:
     ratio = entry["error"] / entry["noise_floor"]
     print(
@@ -108,7 +125,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             )
             cals = joint.passages
         else:
-            cals = [calibrate(j.model, j.record, seed=args.seed) for j in jobs]
+            cals = [
+                calibrate(j.model, j.record, seed=args.seed, start_values=_parent_values(j))
+                for j in jobs
+            ]
     except (NotInStore, PassageError) as exc:
         raise InputError(str(exc)) from None
     out = [write_calibration(j, c, joint=args.joint) for j, c in zip(jobs, cals, strict=True)]

@@ -275,6 +275,16 @@ def calibrate(
         raise ValueError(f"uncertainty must be one of {UNCERTAINTY}, got {uncertainty!r}")
     start, space = _start_and_space(model, record, fit, t_entry_window_s)
     start.update({k: float(v) for k, v in (start_values or {}).items() if k in start})
+    notes = list(model.notes)
+    if any(cls.time_varying for cls in model.effects):
+        # one run of the time-stepping path costs a second: no global search, and the
+        # truncated solver is the same path, so no second polish either
+        if method == "global":
+            notes.append(
+                "time-varying model: local search from the start values (a global search "
+                "would take a thousand time-stepping runs)"
+            )
+        method, exact_polish = "local", False
 
     def assign(x: np.ndarray) -> list[dict[str, float]]:
         return [{**start, **space.as_dict(x)}]
@@ -287,13 +297,20 @@ def calibrate(
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     values = {**start, **space.as_dict(best)}
+    ok = np.isfinite(record.w_m)
+    sim = exact.simulate(res.x)[0]
     if richardson:
         fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
         x_best = space.to_unit(best)
-        sim = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
-    else:
-        sim = exact.simulate(res.x)[0]
-    ok = np.isfinite(record.w_m)
+        sim_r = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
+        # the step assumes second-order convergence; keep it only where it fits better
+        if np.sum((sim_r - record.w_m)[ok] ** 2) <= np.sum((sim - record.w_m)[ok] ** 2):
+            sim = sim_r
+        else:
+            shift = np.zeros(space.dim)
+            best = space.from_unit(res.x)
+            values = {**start, **space.as_dict(best)}
+            notes.append("Richardson step skipped: it did not fit better than the grid")
     n_eff = _n_eff((sim - record.w_m)[ok])
     std, conditional = _curvature(res, space, ok.sum() / n_eff)
     if uncertainty == "bootstrap":
@@ -326,7 +343,7 @@ def calibrate(
         seed,
         uncertainty,
         verdicts,
-        list(model.notes),
+        notes,
         space.as_dict(shift),
     )
 

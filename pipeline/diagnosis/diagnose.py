@@ -71,7 +71,7 @@ def diagnose(
     record: PassageRecord,
     calibration: Calibration,
     *,
-    n_refit: int = 3,
+    n_refit: int = 6,
     alpha: float = ALPHA,
     seed: int = 0,
 ) -> Diagnosis:
@@ -122,8 +122,10 @@ def diagnose(
     promising = [c for c in candidates if c.p_value < REFIT_P]
     if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
         promising = candidates  # far from the noise: refit the best few whatever their scores
-    for cand in promising[:n_refit]:
+    for rank, cand in enumerate(promising[:n_refit]):
         refit_model = model.with_effect(cand.effect)
+        if rank and any(cls.time_varying for cls in refit_model.effects):
+            continue  # a time-stepping refit costs a minute: only for the leading candidate
         refit = calibrate(
             refit_model,
             record,

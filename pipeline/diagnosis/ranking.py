@@ -197,11 +197,17 @@ def scan(
     whiten: Whitener,
     notes: list[str] | None = None,
 ) -> list[Candidate]:
-    """Score every absent effect; candidates sorted by p-value (smallest first)."""
+    """Score every absent effect; candidates sorted by p-value, then by the error the
+    linearised step is expected to leave (smallest first)."""
     own = own_jacobian(model, values, fitted, record.t_s)
     out = []
     for cls in absent_effects(model, notes):
-        dirs, sides = _directions(model, cls, values, record.t_s)
+        try:
+            dirs, sides = _directions(model, cls, values, record.t_s)
+        except EffectError as exc:
+            if notes is not None:
+                notes.append(f"{cls.name} not scanned: {exc}")
+            continue
         s, p, dof, step = score_test(residual_m, own, dirs, sides, whiten)
         out.append(
             Candidate(
@@ -213,5 +219,5 @@ def scan(
                 signature=cls.signature,
             )
         )
-    out.sort(key=lambda c: (c.p_value, -c.score))
+    out.sort(key=lambda c: (c.p_value, c.expected_error))
     return out

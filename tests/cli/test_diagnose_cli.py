@@ -75,7 +75,7 @@ def campaign(tmp_path_factory):
 
 
 def test_diagnose_add_calibrate_ledger(campaign):
-    root, store, model = campaign
+    _, store, model = campaign
     r = run("model", "check", str(model), "--json")
     assert r.returncode == 0, r.stderr
     # the user's effect is not in this model, so it is checked when diagnose ranks it
