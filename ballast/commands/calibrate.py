@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from ballast.commands.passages import PassageJob, find_passage, latest_calibration, passage_case
+from ballast.commands.passages import (
+    PassageJob,
+    find_passage,
+    latest_calibration,
+    latest_calibration_params,
+    passage_case,
+)
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.calibration.fit import Calibration, calibrate, calibrate_joint
 from pipeline.ingest.records import datetime_ns
@@ -78,17 +84,8 @@ def _parent_values(job: PassageJob) -> dict[str, float] | None:
     """The parent version's latest calibration on this passage: where the search starts."""
     if not job.version.parent:
         return None
-    rows = [
-        r
-        for r in job.store.read("calibrations").to_pylist()
-        if r["campaign"] == job.campaign
-        and r["passage"] == job.passage.id
-        and r["model_version"] == job.version.parent
-    ]
-    if not rows:
-        return None
-    params = json.loads(max(rows, key=lambda r: r["created_at"])["params"])
-    return {k: v["value"] for k, v in params.items()}
+    params = latest_calibration_params(job.store, job.campaign, job.passage.id, job.version.parent)
+    return None if params is None else {k: v["value"] for k, v in params.items()}
 
 
 def _print(entry: dict) -> None:

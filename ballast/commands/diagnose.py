@@ -12,7 +12,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from ballast.commands.calibrate import write_calibration
-from ballast.commands.passages import PassageJob
+from ballast.commands.passages import PassageJob, latest_calibration_params
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.calibration.fit import calibrate, evaluate
 from pipeline.diagnosis import diagnose
@@ -27,16 +27,11 @@ from storage.raw import NotInStore
 
 
 def _stored_calibration(job: PassageJob):
-    rows = [
-        r
-        for r in job.store.read("calibrations").to_pylist()
-        if r["campaign"] == job.campaign
-        and r["passage"] == job.passage.id
-        and r["model_version"] == job.version.version_id
-    ]
-    if not rows:
+    params = latest_calibration_params(
+        job.store, job.campaign, job.passage.id, job.version.version_id
+    )
+    if params is None:
         return None
-    params = json.loads(max(rows, key=lambda r: r["created_at"])["params"])
     values = {k: v["value"] for k, v in params.items()}
     fitted = [k for k, v in params.items() if v.get("fitted", v.get("std") is not None)]
     std = {k: v["std"] for k, v in params.items() if v.get("std") is not None}

@@ -108,18 +108,26 @@ class PassageJob:
         return self.store.root / "figures" / self.campaign / name
 
 
-def latest_calibration(
-    store: Store, campaign: str, passage_id: str, version: ModelVersion
-) -> dict[str, float] | None:
-    """Parameter values of a version's latest calibration on a passage, or ``None``."""
-    cals = [
+def latest_calibration_params(
+    store: Store, campaign: str, passage_id: str, version_id: str
+) -> dict[str, dict] | None:
+    """The ``params`` of a version's latest calibration on a passage (``{key: {value, std,
+    ...}}``), or ``None``."""
+    rows = [
         r
         for r in store.read("calibrations").to_pylist()
         if r["campaign"] == campaign
         and r["passage"] == passage_id
-        and r["model_version"] == version.version_id
+        and r["model_version"] == version_id
     ]
-    if not cals:
+    if not rows:
         return None
-    latest = max(cals, key=lambda r: r["created_at"])
-    return {k: v["value"] for k, v in json.loads(latest["params"]).items()}
+    return json.loads(max(rows, key=lambda r: r["created_at"])["params"])
+
+
+def latest_calibration(
+    store: Store, campaign: str, passage_id: str, version: ModelVersion
+) -> dict[str, float] | None:
+    """Parameter values of a version's latest calibration on a passage, or ``None``."""
+    params = latest_calibration_params(store, campaign, passage_id, version.version_id)
+    return None if params is None else {k: v["value"] for k, v in params.items()}

@@ -18,6 +18,7 @@ from pipeline.diagnosis.residual import (
     residual_windows,
 )
 from pipeline.physics.assembly import natural_frequencies
+from pipeline.physics.effects import get_effect
 from pipeline.physics.model import Model
 from pipeline.signal.passage import PassageRecord
 
@@ -25,6 +26,10 @@ from pipeline.signal.passage import PassageRecord
 ALPHA = 0.01
 #: Candidates whose score test gives a p-value above this are not refitted (nothing to gain).
 REFIT_P = 0.05
+#: A candidate must remove at least this fraction of the error above the noise floor: with
+#: ten thousand samples almost any extra parameter lowers the chi-square "significantly",
+#: but an effect that is really missing explains most of what the model misses.
+EXPLAIN_FRACTION = 0.5
 #: Above this multiple of the noise floor a model is never declared complete.
 COMPLETE_RATIO = 1.5
 
@@ -122,10 +127,12 @@ def diagnose(
     promising = [c for c in candidates if c.p_value < REFIT_P]
     if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
         promising = candidates  # far from the noise: refit the best few whatever their scores
-    for rank, cand in enumerate(promising[:n_refit]):
+    # a time-stepping refit costs a minute: only the best-ranked time-varying candidate
+    varying = [c for c in promising if get_effect(c.effect).time_varying]
+    chosen = [c for c in promising if not get_effect(c.effect).time_varying][:n_refit]
+    chosen += varying[:1]
+    for cand in chosen:
         refit_model = model.with_effect(cand.effect)
-        if rank and any(cls.time_varying for cls in refit_model.effects):
-            continue  # a time-stepping refit costs a minute: only for the leading candidate
         refit = calibrate(
             refit_model,
             record,
@@ -153,7 +160,9 @@ def diagnose(
             float(scipy.stats.chi2.sf(max(drop, 0.0), k)) * 0.5 if drop > 0 else 1.0
         )
         cand.bic_drop = drop - k * math.log(n_eff)
-        significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0
+        excess = calibration.error - calibration.noise_floor
+        explains = calibration.error - refit.error >= EXPLAIN_FRACTION * excess
+        significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0 and explains
         if significant and (best is None or cand.bic_drop > best[0]):
             best = (cand.bic_drop, cand, refit)
     refitted = [c for c in candidates if math.isfinite(c.bic_drop)]
