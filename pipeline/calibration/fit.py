@@ -23,6 +23,7 @@ from pipeline.calibration.identifiability import Verdict, identifiability
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.calibration.space import ParameterSpace
 from pipeline.physics.model import FAST, Model
+from pipeline.physics.sine_basis import sine_blocks
 from pipeline.signal.passage import PassageRecord
 
 METHODS = ("global", "local")
@@ -294,23 +295,24 @@ def calibrate(
     exact = _Residual([model], [record], space, assign)
     x0 = space.to_unit([start[k] for k in space.keys])
     res, nfev = _search(coarse, fast, exact if exact_polish else None, x0, method, seed, de_options)
+    if (
+        richardson
+        and sine_blocks(model.system({**start, **space.as_dict(space.from_unit(res.x))})) is None
+    ):
+        # second-order convergence is shown for pinned uniform grids; with bearing springs or
+        # rotational restraint the grid converges at first order (docs/physics.md)
+        richardson = False
+        notes.append("Richardson step skipped: the supports are not pinned")
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     values = {**start, **space.as_dict(best)}
     ok = np.isfinite(record.w_m)
-    sim = exact.simulate(res.x)[0]
     if richardson:
         fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
         x_best = space.to_unit(best)
-        sim_r = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
-        # the step assumes second-order convergence; keep it only where it fits better
-        if np.sum((sim_r - record.w_m)[ok] ** 2) <= np.sum((sim - record.w_m)[ok] ** 2):
-            sim = sim_r
-        else:
-            shift = np.zeros(space.dim)
-            best = space.from_unit(res.x)
-            values = {**start, **space.as_dict(best)}
-            notes.append("Richardson step skipped: it did not fit better than the grid")
+        sim = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
+    else:
+        sim = exact.simulate(res.x)[0]
     n_eff = _n_eff((sim - record.w_m)[ok])
     std, conditional = _curvature(res, space, ok.sum() / n_eff)
     if uncertainty == "bootstrap":
@@ -358,10 +360,9 @@ def evaluate(
     """A stored calibration brought back: the Richardson-extrapolated record at ``values``
     (as :func:`calibrate` reports it) and its error measures, without searching."""
     v = model.values({k: x for k, x in values.items() if k in model.values()})
-    sim = (
-        4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0]
-        - model.simulate(record.t_s, v)[0]
-    ) / 3.0
+    sim = model.simulate(record.t_s, v)[0]
+    if sine_blocks(model.system(v)) is not None:  # as calibrate: Richardson on pinned grids
+        sim = (4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0] - sim) / 3.0
     ok = np.isfinite(record.w_m)
     return Calibration(
         v,
