@@ -74,6 +74,7 @@ def campaign(tmp_path_factory):
     return root, store, model
 
 
+@pytest.mark.slow
 def test_diagnose_add_calibrate_ledger(campaign):
     _, store, model = campaign
     r = run("model", "check", str(model), "--json")
@@ -153,6 +154,7 @@ def test_diagnose_add_calibrate_ledger(campaign):
     assert Store(store).read("diagnoses").num_rows == 2
 
 
+@pytest.mark.slow
 def test_bad_effect_and_duplicates_are_refused(campaign):
     _, _, model = campaign
     r = run("model", "add", str(model), "sensor_drfit")
