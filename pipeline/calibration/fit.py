@@ -321,14 +321,15 @@ def calibrate(
     std_d = space.as_dict(std)
     verdicts = {}
     if identify:
+        varying = any(cls.time_varying for cls in model.effects)
         verdicts = identifiability(
             model.with_truncation(FAST),
-            record,
+            _decimated(record) if varying else record,  # a time-stepping run costs a second
             space,
             {**start, **space.as_dict(space.from_unit(res.x))},  # the grid's own optimum
             std_d,
             space.as_dict(conditional),
-            n=sobol_n,
+            n=min(sobol_n, 8) if varying else sobol_n,
             seed=seed,
         )
     return Calibration(
