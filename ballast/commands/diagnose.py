@@ -78,7 +78,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         "correlation": d.correlation,
         "noise_floor": d.noise_floor,
         "verdict": d.verdict,
-        "report": json.dumps({k: v for k, v in body.items()}, default=float),
+        "report": json.dumps(body, default=float),
     }
     store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
     if args.json:

@@ -143,8 +143,7 @@ def diagnose(
             exact_polish=False,
         )
         drop = chi0 - _whitened_chi2(whiten, record.w_m - refit.simulated_m)
-        k = len(refit.fitted) - len(calibration.fitted)
-        k = max(k, 1)
+        k = max(len(refit.fitted) - len(calibration.fitted), 1)
         cand.refit_error = refit.error
         cand.params = {
             key.split(".", 1)[1]: v

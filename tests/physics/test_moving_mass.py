@@ -19,11 +19,10 @@ def setup(effects=("bridge_damping",)):
     return m, v, m.load_case(v)
 
 
-def run(m, v, lc, riders, dt, t_end=4.0, forces=None, speed=None):
+def run(m, v, lc, riders, dt, t_end=4.0):
     t = np.arange(0.0, t_end, dt)
-    f = forces or lc.forces()
     return t, simulate_time_varying(
-        m.system(v), f, speed or lc.speed_m_s, t, riders, np.array([paper.MIDSPAN_M])
+        m.system(v), lc.forces(), lc.speed_m_s, t, riders, np.array([paper.MIDSPAN_M])
     )[0]
 
 
