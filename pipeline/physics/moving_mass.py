@@ -64,17 +64,20 @@ class TimeVaryingError(ValueError):
 
 
 def _hat_shapes(s: np.ndarray, x: np.ndarray, h: float) -> np.ndarray:
-    """``(len(x), n_modes)`` sine vectors interpolated by hats at ``x`` (zero off the span)."""
+    """``x.shape + (n_cols,)``: the columns of ``s`` interpolated by hats at ``x`` (zero off the
+    span); ``s`` holds the values at the interior nodes."""
     n_int = s.shape[0]
     padded = np.vstack([np.zeros((1, s.shape[1])), s, np.zeros((1, s.shape[1]))])
-    u = x / h
+    u = np.asarray(x, float) / h
     i = np.floor(u).astype(int)
-    frac = u - i
     on = (i >= 0) & (i <= n_int)
-    out = np.zeros((len(x), s.shape[1]))
-    ii = i[on]
-    out[on] = (1 - frac[on])[:, None] * padded[ii] + frac[on][:, None] * padded[ii + 1]
-    return out
+    i = np.where(on, i, 0)
+    frac = np.where(on, u - i, 0.0)[..., None]
+    return np.where(on[..., None], (1 - frac) * padded[i] + frac * padded[i + 1], 0.0)
+
+
+CHUNK_STEPS = 1000
+"""Steps whose matrices are formed together (memory ~ CHUNK_STEPS * n_loads * n_modes)."""
 
 
 def simulate_time_varying(
@@ -106,6 +109,14 @@ def simulate_time_varying(
         Output positions along the span (m).
     f_dyn_Hz : float
         Wavenumbers whose lowest frequency is below this are integrated; the rest are static.
+
+    Notes
+    -----
+    The time-varying terms touch only the loaded beam's amplitudes of the integrated
+    wavenumbers (``n_dyn`` of them) and the bodies, whose own block is diagonal; the bodies are
+    eliminated at each step (a Schur complement), so each step solves ``n_dyn * n_beams``
+    equations.  The matrices of many steps are formed at once; the recursion itself is a few
+    small products per step.
     """
     parts = sine_blocks(system)
     if parts is None:
@@ -118,16 +129,16 @@ def simulate_time_varying(
     grid = system.grid
     h, span = grid.h, grid.span_m
     n_iv = grid.n_intervals
-    s = np.sqrt(2.0 / n_iv) * np.sin(
-        np.pi * np.outer(np.arange(1, n_iv), np.arange(1, n_iv)) / n_iv
-    )
+    norm = math.sqrt(2.0 / n_iv)
+    s = norm * np.sin(np.pi * np.outer(np.arange(1, n_iv), np.arange(1, n_iv)) / n_iv)
     w2 = np.array(
         [np.linalg.eigvals(np.linalg.solve(m_b[i], k_b[i])).real.min() for i in range(n_int)]
     )
     dyn = np.flatnonzero(np.sqrt(np.maximum(w2, 0)) <= 2 * math.pi * f_dyn_Hz)
     stat = np.setdiff1d(np.arange(n_int), dyn)
+    n_dyn = len(dyn)
     load_beam = nb - 1  # the track when there is a layer, else the bridge
-    nd = len(dyn) * nb
+    nd = n_dyn * nb
     # dynamic coordinates ordered (wavenumber, beam)
     md = np.zeros((nd, nd))
     cd = np.zeros((nd, nd))
@@ -135,103 +146,155 @@ def simulate_time_varying(
     for a, i in enumerate(dyn):
         sl = slice(a * nb, (a + 1) * nb)
         md[sl, sl], cd[sl, sl], kd[sl, sl] = m_b[i], c_b[i], k_b[i]
-    load_rows = np.arange(len(dyn)) * nb + load_beam
-    out_rows = np.arange(len(dyn)) * nb  # the bridge's amplitude
+    lr = np.arange(n_dyn) * nb + load_beam  # the loaded beam's amplitudes
+    out_rows = np.arange(n_dyn) * nb  # the bridge's amplitudes
 
     p = np.asarray(forces.loads_N, float)
-    nf = len(p)
+    offsets = np.asarray(forces.offsets_m, float)
     m_un = riders.mass_fraction * p / GRAVITY_M_S2
-    m_sp = riders.sprung_fraction * p / GRAVITY_M_S2
+    bodies = np.flatnonzero(riders.sprung_fraction * p > 0)
+    m_sp = riders.sprung_fraction * p[bodies] / GRAVITY_M_S2
     wb = 2 * math.pi * riders.body_freq_Hz
     k_s = m_sp * wb**2
     c_s = 2 * riders.body_zeta * m_sp * wb
-    bodies = np.flatnonzero(m_sp > 0)
-    nz = len(bodies)
-    n = nd + nz
     v = speed_m_s
     kn = (np.pi * np.arange(1, n_iv) / span)[dyn]  # wavenumbers (1/m) of the dynamic modes
-    norm = math.sqrt(2.0 / n_iv)
+    s_dyn = s[:, dyn]
 
     t = np.asarray(t_rel_s, float)
+    nt = len(t)
     dt = float(t[1] - t[0])
     beta, gamma = 0.25, 0.5
     a0, a1 = 1 / (beta * dt**2), gamma / (beta * dt)
+    cx = (a0, 1 / (beta * dt), 1 / (2 * beta) - 1)  # X = M-weighted combination of (u, v, a)
+    cy = (a1, gamma / beta - 1, dt * (gamma / (2 * beta) - 1))  # Y: the C-weighted one
+    a_eff0 = kd + a1 * cd + a0 * md
+    nz = len(bodies)
+    ne = nd + nz
+    n_state = 3 * ne  # (u, v, a) of the modal amplitudes, then (u, v, a) of the bodies
+    iu = [np.arange(nd) + c * nd for c in range(3)]  # state indices of u, v, a
+    iz = [3 * nd + np.arange(nz) + c * nz for c in range(3)]  # and of the bodies'
+    lu = [col[lr] for col in iu]
+    sel = np.concatenate([iu, iz], axis=1)  # (3, ne)
+    # Newmark's (v, a) from the new displacement d': a' = a0 (d' - d) - cx1 v - cx2 a
+    acc_map = np.zeros((ne, n_state))
+    for c, coef in enumerate((-a0, -cx[1], -cx[2])):
+        acc_map[np.arange(ne), sel[c]] = coef
+    vel_map = dt * gamma * acc_map
+    vel_map[np.arange(ne), sel[1]] += 1.0
+    vel_map[np.arange(ne), sel[2]] += dt * (1 - gamma)
 
-    def matrices(tk: float):
-        x = v * tk - forces.offsets_m
+    def shapes(tk: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Load shapes, slopes and curvatures ``(T, n_loads, n_dyn)`` at the times ``tk``."""
+        x = v * tk[:, None] - offsets
         on = (x > 0) & (x < span)
-        psi_all = _hat_shapes(s, x, h)  # (nf, n_int)
-        psi = np.zeros((nf, n))
-        psi[:, load_rows] = psi_all[:, dyn]
-        ang = np.outer(x, kn)
-        dpsi = np.zeros((nf, n))
-        ddpsi = np.zeros((nf, n))
-        dpsi[:, load_rows] = np.where(on[:, None], norm * kn * np.cos(ang), 0.0)
-        ddpsi[:, load_rows] = np.where(on[:, None], -norm * kn**2 * np.sin(ang), 0.0)
-        mm = np.zeros((n, n))
-        cc = np.zeros((n, n))
-        kk = np.zeros((n, n))
-        mm[:nd, :nd], cc[:nd, :nd], kk[:nd, :nd] = md, cd, kd
+        psi = _hat_shapes(s_dyn, x, h)
+        ang = x[..., None] * kn
+        psi1 = np.where(on[..., None], norm * kn * np.cos(ang), 0.0)
+        psi2 = np.where(on[..., None], -norm * kn**2 * np.sin(ang), 0.0)
+        return psi, psi1, psi2, on
+
+    def transitions(tk: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each step's affine map ``state' = phi @ state + f`` into the times ``tk``, and the
+        loaded beam's unsprung mass matrix there."""
+        psi, psi1, psi2, on = shapes(tk)
+        n_c = len(tk)
         mu = m_un * on
-        mm += (psi.T * mu) @ psi
-        cc += (psi.T * (2 * v * mu)) @ dpsi
-        kk += (psi.T * (v * v * mu)) @ ddpsi
-        if nz:
-            ks, cs = k_s[bodies] * on[bodies], c_s[bodies] * on[bodies]
-            pb, dpb = psi[bodies], dpsi[bodies]
-            zi = nd + np.arange(nz)
-            kk += (pb.T * ks) @ pb + (pb.T * (cs * v)) @ dpb
-            cc += (pb.T * cs) @ pb
-            kk[:, zi] -= pb.T * ks
-            cc[:, zi] -= pb.T * cs
-            kk[zi, :] -= (pb * ks[:, None]) + (dpb * (cs * v)[:, None])
-            cc[zi, :] -= pb * cs[:, None]
-            kk[zi, zi] += ks
-            cc[zi, zi] += cs
-            mm[zi, zi] = m_sp[bodies]
-        f = np.zeros(n)
-        f[:nd] = -(psi[:, :nd].T @ (p * on))
-        if nz:
-            # off the span a body rests on the ground: keep it at rest
-            off = ~on[bodies]
-            kk[nd + np.flatnonzero(off), :] = 0.0
-            cc[nd + np.flatnonzero(off), :] = 0.0
-            kk[nd + np.flatnonzero(off), nd + np.flatnonzero(off)] = 1.0
-        return mm, cc, kk, f, psi_all, on
+        psi_t = np.swapaxes(psi * mu[..., None], 1, 2)  # (T, n_dyn, nf)
+        mt = psi_t @ psi
+        ct = 2 * v * (psi_t @ psi1)
+        kt = v * v * (psi_t @ psi2)
+        onb = on[:, bodies]
+        ks, cs = k_s * onb, c_s * onb
+        pb, pb1 = psi[:, bodies], psi1[:, bodies]
+        pb_t = np.swapaxes(pb, 1, 2)  # (T, n_dyn, nz)
+        ct = ct + (pb_t * cs[:, None]) @ pb
+        kt = kt + (pb_t * ks[:, None]) @ pb + (pb_t * (cs * v)[:, None]) @ pb1
+        kc = ks + a1 * cs
+        # a body off the span rests on the ground: its row is z = 0 (ones on the diagonal)
+        dz = kc + np.where(onb, 0.0, 1.0) + a0 * m_sp
+        b_l = -pb_t * kc[:, None]  # the bodies' columns of K_eff in the loaded rows
+        cz = -(kc[..., None] * pb + (cs * v)[..., None] * pb1)  # their rows, loaded columns
+        s_eff = np.broadcast_to(a_eff0, (n_c, nd, nd)).copy()
+        s_eff[:, lr[:, None], lr] += kt + a1 * ct + a0 * mt - b_l @ (cz / dz[..., None])
+        # Newmark's right-hand side M X + C Y as a map of the state
+        rq = np.zeros((n_c, nd, n_state))
+        rz = np.zeros((n_c, nz, n_state))
+        diag = np.arange(nz)
+        for c in range(3):
+            rq[:, :, iu[c]] = cx[c] * md + cy[c] * cd
+            rq[:, lr[:, None], lu[c]] += cx[c] * mt + cy[c] * ct
+            rq[:, lr[:, None], iz[c]] -= cy[c] * pb_t * cs[:, None]
+            rz[:, :, lu[c]] -= cy[c] * cs[..., None] * pb
+            rz[:, diag, iz[c]] += cx[c] * m_sp + cy[c] * cs
+        rq[:, lr] -= b_l @ (rz / dz[..., None])
+        s_inv = np.linalg.inv(s_eff)
+        f_l = -np.einsum("tja,tj->ta", psi, p * on)
+        gq = s_inv @ rq
+        fq = np.einsum("tia,ta->ti", s_inv[:, :, lr], f_l)
+        d_new = np.concatenate([gq, (rz - cz @ gq[:, lr]) / dz[..., None]], axis=1)
+        d_f = np.concatenate([fq, -np.einsum("tja,ta->tj", cz, fq[:, lr]) / dz], axis=1)
+        phi = np.empty((n_c, n_state, n_state))
+        f = np.empty((n_c, n_state))
+        phi[:, sel[0]] = d_new
+        phi[:, sel[1]] = dt * gamma * a0 * d_new + vel_map
+        phi[:, sel[2]] = a0 * d_new + acc_map
+        f[:, sel[0]] = d_f
+        f[:, sel[1]] = dt * gamma * a0 * d_f
+        f[:, sel[2]] = a0 * d_f
+        return phi, f, mt
+
+    hist = np.zeros((nt, n_state))
+    state = np.zeros(n_state)
+    psi0, _, _, on0 = shapes(t[:1])
+    m0 = md.copy()
+    m0[lr[:, None], lr] += np.swapaxes(psi0[0] * (m_un * on0[0])[:, None], 0, 1) @ psi0[0]
+    rhs0 = np.zeros(nd)
+    rhs0[lr] = -(psi0[0].T @ (p * on0[0]))
+    state[iu[2]] = np.linalg.solve(m0, rhs0)  # at rest: the acceleration the loads give
+    hist[0] = state
+    # with nothing on the span the map is the structure's own: formed once
+    x_all = v * t[:, None] - offsets
+    loaded = np.flatnonzero(np.any((x_all > 0) & (x_all < span), axis=1)[1:]) + 1
+    phi_off, f_off, _ = transitions(np.array([-1e9]))
+    where = np.full(nt, -1)
+    where[loaded] = np.arange(len(loaded))
+    chunk_steps = max(16, int(4e6 // n_state**2))
+    block, phi, f = -1, phi_off, f_off
+    for k in range(1, nt):
+        j = where[k]
+        if j < 0:
+            state = phi_off[0] @ state
+        else:
+            if j // chunk_steps != block:
+                block = j // chunk_steps
+                phi, f, _ = transitions(t[loaded[block * chunk_steps : (block + 1) * chunk_steps]])
+            i = j - block * chunk_steps
+            state = phi[i] @ state + f[i]
+        hist[k] = state
+    hist_q = np.stack([hist[:, col] for col in lu], axis=1)  # (nt, 3, n_dyn)
+    hist_out = hist[:, iu[0][out_rows]]
+    hist_z = np.stack([hist[:, iz[0]], hist[:, iz[1]]], axis=1)
 
     x_out = np.asarray(x_out_m, float)
     out_shapes = _hat_shapes(s, x_out, h)  # (n_out, n_int)
-    k_stat = np.linalg.inv(k_b[stat]) if len(stat) else np.zeros((0, nb, nb))
-    y = np.zeros((len(x_out), len(t)))
-    u = np.zeros(n)
-    vel = np.zeros(n)
-    mm, cc, kk, f, psi_all, on = matrices(t[0])
-    acc = np.linalg.solve(mm, f - cc @ vel - kk @ u)
-    for step in range(len(t)):
-        if step:
-            mm, cc, kk, f, psi_all, on = matrices(t[step])
-            k_eff = kk + a1 * cc + a0 * mm
-            rhs = (
-                f
-                + mm @ (a0 * u + vel / (beta * dt) + (1 / (2 * beta) - 1) * acc)
-                + cc @ (a1 * u + (gamma / beta - 1) * vel + dt * (gamma / (2 * beta) - 1) * acc)
-            )
-            u_new = np.linalg.solve(k_eff, rhs)
-            acc_new = a0 * (u_new - u) - vel / (beta * dt) - (1 / (2 * beta) - 1) * acc
-            vel = vel + dt * ((1 - gamma) * acc + gamma * acc_new)
-            u, acc = u_new, acc_new
-        y[:, step] = out_shapes[:, dyn] @ u[out_rows]
-        if len(stat):
-            # contact forces (up, on the track): weight, unsprung inertia, suspension
-            w_c = psi_all[:, dyn] @ u[load_rows]
-            a_c = psi_all[:, dyn] @ acc[load_rows]
+    y = out_shapes[:, dyn] @ hist_out.T
+    if len(stat):
+        # nodal static influence: deflection at x_out of a unit load on node i of the loaded beam
+        k_stat = np.linalg.inv(k_b[stat])[:, 0, load_beam]
+        g_nodes = (out_shapes[:, stat] * k_stat) @ s[:, stat].T  # (n_out, n_int)
+        for c0 in range(0, nt, CHUNK_STEPS):
+            sl = slice(c0, c0 + CHUNK_STEPS)
+            psi, psi1, psi2, on = shapes(t[sl])
+            uq, vq, aq = (hist_q[sl, j][:, None, :] for j in range(3))
+            w_c = np.sum(psi * uq, axis=-1)
+            wd_c = np.sum(psi * vq + v * psi1 * uq, axis=-1)
+            a_c = np.sum(psi * aq + 2 * v * psi1 * vq + v * v * psi2 * uq, axis=-1)
+            # contact forces (up, on the loaded beam): weight, unsprung inertia, suspension
             fc = -p * on - m_un * on * a_c
-            if nz:
-                zb = u[nd:]
-                fc[bodies] += k_s[bodies] * on[bodies] * (zb - w_c[bodies])
-            g = psi_all[:, stat].T @ fc  # (n_stat,) on the loaded beam
-            load = np.zeros((len(stat), nb))
-            load[:, load_beam] = g
-            disp = np.einsum("sij,sj->si", k_stat, load)
-            y[:, step] += out_shapes[:, stat] @ disp[:, 0]
+            onb = on[:, bodies]
+            zb, zbd = hist_z[sl, 0], hist_z[sl, 1]
+            fc[:, bodies] += onb * (k_s * (zb - w_c[:, bodies]) + c_s * (zbd - wd_c[:, bodies]))
+            g_x = _hat_shapes(g_nodes.T, v * t[sl, None] - offsets, h)  # (T, nf, n_out)
+            y[:, sl] += np.einsum("tjo,tj->ot", g_x, fc)
     return y
