@@ -337,7 +337,8 @@ class ExactSolver:
         b_nodes = np.zeros((len(group), m.b.shape[1] + 4), dtype=complex)
         b_nodes[:, 2:-2] = m.b[group]
         j = kinks.node + 2
-        pattern = b_nodes[:, j - 1] - 2 * b_nodes[:, j] + b_nodes[:, j + 1]
+        wk = kinks.weights.T
+        pattern = wk[0] * b_nodes[:, j - 1] + wk[1] * b_nodes[:, j] + wk[2] * b_nodes[:, j + 1]
         weight = kink_weight(m.lam[group][:, None], kinks.offset_s[None, :], dt)
         values = pattern * kinks.slope_N_s[None, :] * weight
         order = np.argsort(kinks.step, kind="stable")

@@ -26,7 +26,7 @@ from pipeline.physics.effects import (
 from pipeline.physics.fd import Grid
 from pipeline.physics.lti import ExactSolver
 from pipeline.physics.moving_mass import TimeVaryingError, simulate_time_varying
-from pipeline.physics.trains import Train, load_kinks, nodal_loads
+from pipeline.physics.trains import APPROACH_M, Train, load_kinks, nodal_loads
 
 #: Spacing (m) of the default grid; see :func:`default_dx` and docs/physics.md for the
 #: measured discretization error.
@@ -421,7 +421,7 @@ class Model:
         t_rel = t - v["base.t_entry_s"]
         forces = self.load_case(v)
         # at rest before the front reaches the first node's hat, one cell before the support
-        t_rest = -(self.grid.h + forces.spread_m) / forces.speed_m_s
+        t_rest = -(APPROACH_M + forces.spread_m) / forces.speed_m_s
         lead = max(0, math.ceil((t_rel[0] - t_rest) / dt - 1e-9))
         if lead > MAX_LEAD_SAMPLES:
             raise ValueError(

@@ -18,6 +18,12 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
+APPROACH_M = 0.6
+"""Length (m) over which a force arrives on a support node from the approach (and leaves it
+beyond the far support): one sleeper spacing, over which the rail spreads a point force onto
+its supports (EN 1991-2:2003, 6.3.6.2).  A physical length, not the grid's, so that with
+elastic bearings the support's load history, and the model, converge as the grid is refined."""
+
 
 class TrainError(ValueError):
     """A train description that cannot be used; the message names the key."""
@@ -207,9 +213,9 @@ def nodal_loads(
 
     Each force at ``x = v t - offset`` is shared between the two nodes around it by linear
     shape functions (the consistent load of a point force on hat functions), so the nodal
-    history is continuous and piecewise linear in time.  The supports' hat functions reach one
-    cell beyond the span, so a force arrives on a bearing node gradually; on fixed supports
-    that share is carried by the support and never enters the model.
+    history is continuous and piecewise linear in time.  The supports' hat functions reach
+    :data:`APPROACH_M` beyond the span, so a force arrives on a bearing node gradually; on
+    fixed supports that share is carried by the support and never enters the model.
 
     Parameters
     ----------
@@ -237,14 +243,20 @@ def nodal_loads(
     h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
     offsets, loads = _spread(forces, spread_m)
     span = h * (n_nodes - 1)
-    bounds = np.searchsorted(t, np.stack([offsets - h, offsets + span + h]) / speed_m_s)
+    a = APPROACH_M
+    bounds = np.searchsorted(t, np.stack([offsets - a, offsets + span + a]) / speed_m_s)
     rows, cols, vals = [], [], []
     for k in range(len(loads)):
         lo, hi = bounds[0, k], bounds[1, k]
-        s = (speed_m_s * t[lo:hi] - offsets[k]) / h
+        x = speed_m_s * t[lo:hi] - offsets[k]
+        s = x / h
         i = np.floor(s).astype(np.intp)
         frac = s - i
         col = np.arange(lo, hi)
+        before, beyond = x < 0, x >= span
+        # the approach ramps: the share of the support node rises over APPROACH_M
+        i[before], frac[before] = -1, 1.0 + x[before] / a
+        i[beyond], frac[beyond] = n_nodes - 1, (x[beyond] - span) / a
         for node, share in ((i, 1.0 - frac), (i + 1, frac)):
             on = (node >= 0) & (node <= n_nodes - 1)
             rows.append(node[on])
@@ -264,8 +276,10 @@ class Kinks:
     """Where the nodal load histories of moving forces bend between samples.
 
     A force crossing node ``j`` changes the slope of the nodal histories of nodes
-    ``j - 1, j, j + 1`` by ``slope * [+1, -2, +1]`` (hat functions), with
-    ``slope = -P v / h`` (N/s).  Linear interpolation between samples misses these bends; the
+    ``j - 1, j, j + 1`` by ``slope * weights`` with ``slope = -P v / h`` (N/s): ``[+1, -2, +1]``
+    inside the span (hat functions), and at the supports and the ends of their approach ramps
+    (``j = -1, 0, N, N + 1``, the ramps :data:`APPROACH_M` long) the weights of those ramps.
+    Linear interpolation between samples misses these bends; the
     exact solver adds them back (:meth:`pipeline.physics.lti.ExactSolver.run`).
 
     Attributes
@@ -278,12 +292,15 @@ class Kinks:
         Node index j the force sits on (from -1 to N + 1: the supports' approach cells).
     slope_N_s : numpy.ndarray
         ``-P v / h`` (N/s).
+    weights : numpy.ndarray
+        ``(n_kinks, 3)`` multipliers of the slope on nodes ``j - 1, j, j + 1``.
     """
 
     step: np.ndarray
     offset_s: np.ndarray
     node: np.ndarray
     slope_N_s: np.ndarray
+    weights: np.ndarray
 
 
 def load_kinks(
@@ -304,14 +321,23 @@ def load_kinks(
     offsets, loads = _spread(forces, spread_m)
     dt = (t[-1] - t[0]) / (len(t) - 1)
     nodes = np.arange(-1, n_nodes + 1)
-    t_kink = ((nodes * h)[None, :] + offsets[:, None]) / speed_m_s
+    x_kink = nodes * h
+    x_kink[0], x_kink[-1] = -APPROACH_M, (n_nodes - 1) * h + APPROACH_M
+    t_kink = (x_kink[None, :] + offsets[:, None]) / speed_m_s
     pos = (t_kink - t[0]) / dt
     step = np.floor(pos).astype(np.intp)
     offset = (pos - step) * dt
     inside = (step >= 0) & (step < len(t) - 1) & (offset > 1e-12 * dt) & (offset < dt * (1 - 1e-12))
     slope = np.broadcast_to((-loads * speed_m_s / h)[:, None], t_kink.shape)
     node = np.broadcast_to(nodes[None, :], t_kink.shape)
-    return Kinks(step[inside], offset[inside], node[inside], slope[inside])
+    r = h / APPROACH_M
+    per_node = np.tile([1.0, -2.0, 1.0], (len(nodes), 1))
+    per_node[0] = [0.0, 0.0, r]
+    per_node[1] = [0.0, -1.0 - r, 1.0]
+    per_node[-2] = [1.0, -1.0 - r, 0.0]
+    per_node[-1] = [r, 0.0, 0.0]
+    weights = np.broadcast_to(per_node[None], (*t_kink.shape, 3))
+    return Kinks(step[inside], offset[inside], node[inside], slope[inside], weights[inside])
 
 
 def _spread(forces: Forces, spread_m: float) -> tuple[np.ndarray, np.ndarray]:

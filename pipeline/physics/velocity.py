@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.model import Model
-from pipeline.physics.trains import Forces, clearing_time_s, load_kinks, nodal_loads
+from pipeline.physics.trains import APPROACH_M, Forces, clearing_time_s, load_kinks, nodal_loads
 
 #: Speeds (km/h) of the paper's Fig. 13 study.
 PAPER_SPEEDS_KMH = np.arange(5.0, 1500.0 + 1e-9, 5.0)
@@ -133,7 +133,7 @@ def velocity_study(
             v = v_kmh / 3.6
             dt = min(1e-3, 1 / (40 * f1))
             t_clear = clearing_time_s(forces, v, model.case.span_m)
-            t = np.arange(-(model.grid.h + spread) / v, t_clear + free_periods / f1 + dt, dt)
+            t = np.arange(-(APPROACH_M + spread) / v, t_clear + free_periods / f1 + dt, dt)
             args = (forces, v, t, model.grid.x_nodes)
             u = nodal_loads(*args, spread_m=spread, sparse=True)
             w = solver.run(u, dt, c_out, load_kinks(*args, spread_m=spread))[0]

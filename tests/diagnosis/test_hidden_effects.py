@@ -43,14 +43,6 @@ def test_hidden_effect_is_found_and_recovered(name, settings, param, factor):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "known defect: with elastic bearings the grid converges at first order (the load ramps "
-        "onto a bearing node over the approach cell, whose length is h): 42 um at h = 0.25 m, "
-        "18 um at h/2, so the fit cannot reach the noise on a finer-grid truth (issue 6 notes)"
-    ),
-)
 def test_hidden_elastic_bearings():
     check("elastic_bearings", {"compliance_m_N": 2e-10}, "compliance_m_N", 1.0)
 

@@ -5,7 +5,14 @@ import tomllib
 import numpy as np
 import pytest
 
-from pipeline.physics.trains import Train, TrainError, nodal_loads, paper_train
+from pipeline.physics.trains import (
+    APPROACH_M,
+    Train,
+    TrainError,
+    load_kinks,
+    nodal_loads,
+    paper_train,
+)
 
 
 def test_paper_train_lumps_to_the_junction_forces():
@@ -72,11 +79,36 @@ def test_nodal_loads_conserve_the_force_and_its_moment():
     u = nodal_loads(f, 30.0, t, x)
     pos = 30.0 * t[None, :] - f.offsets_m[:, None]
     on = (pos >= 0) & (pos <= 20.0)
-    h = x[1]
-    # away from the one-cell approaches outside the supports
-    clear = ~(((pos > -h) & (pos < 0)) | ((pos > 20.0) & (pos < 20.0 + h))).any(axis=0)
+    a = APPROACH_M
+    # away from the approach ramps outside the supports
+    clear = ~(((pos > -a) & (pos < 0)) | ((pos > 20.0) & (pos < 20.0 + a))).any(axis=0)
     total = -(f.loads_N[:, None] * on).sum(axis=0)
     moment = -(f.loads_N[:, None] * pos * on).sum(axis=0)
     assert clear.sum() > len(t) // 2
     np.testing.assert_allclose(u.sum(axis=0)[clear], total[clear], atol=1e-6)
     np.testing.assert_allclose((x @ u)[clear], moment[clear], atol=1e-4)
+
+
+def test_kinks_restore_the_nodal_histories_between_samples_supports_included():
+    x = np.linspace(0.0, 20.0, 41)  # h = 0.5 m, not the approach length
+    f = paper_train().lumped()
+    dt = 7e-3
+    t = np.arange(-0.1, 2.0, dt)
+    u = nodal_loads(f, 30.0, t, x)
+    k = load_kinks(f, 30.0, t, x)
+    s = np.linspace(0.0, dt, 9)[1:-1]  # inside each interval
+    fine = nodal_loads(f, 30.0, (t[:-1, None] + s).ravel(), x).reshape(len(x), -1, len(s))
+    chord = u[:, :-1, None] + (u[:, 1:] - u[:, :-1])[..., None] * s / dt
+    # each bend adds slope * weight * ((s - a)_+ - s (dt - a) / dt) to its three nodes
+    bend = np.maximum(s - k.offset_s[:, None], 0.0) - s * (dt - k.offset_s[:, None]) / dt
+    for c in range(3):
+        node = k.node - 1 + c
+        keep = (node >= 0) & (node < len(x))
+        np.add.at(
+            chord,
+            (node[keep], k.step[keep]),
+            (k.slope_N_s * k.weights[:, c])[keep, None] * bend[keep],
+        )
+    scale = f.loads_N.max()
+    np.testing.assert_allclose(chord, fine, atol=1e-9 * scale)
+    assert (k.node == 0).any() and (k.node == -1).any()  # the supports' bends are in it
