@@ -23,7 +23,6 @@ from pipeline.calibration.identifiability import Verdict, identifiability
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.calibration.space import ParameterSpace
 from pipeline.physics.model import FAST, Model
-from pipeline.physics.sine_basis import sine_blocks
 from pipeline.signal.passage import PassageRecord
 
 METHODS = ("global", "local")
@@ -295,14 +294,6 @@ def calibrate(
     exact = _Residual([model], [record], space, assign)
     x0 = space.to_unit([start[k] for k in space.keys])
     res, nfev = _search(coarse, fast, exact if exact_polish else None, x0, method, seed, de_options)
-    if (
-        richardson
-        and sine_blocks(model.system({**start, **space.as_dict(space.from_unit(res.x))})) is None
-    ):
-        # second-order convergence is shown for pinned uniform grids; with bearing springs or
-        # rotational restraint the grid converges at first order (docs/physics.md)
-        richardson = False
-        notes.append("Richardson step skipped: the supports are not pinned")
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     values = {**start, **space.as_dict(best)}
@@ -362,8 +353,7 @@ def evaluate(
     (as :func:`calibrate` reports it) and its error measures, without searching."""
     v = model.values({k: x for k, x in values.items() if k in model.values()})
     sim = model.simulate(record.t_s, v)[0]
-    if sine_blocks(model.system(v)) is not None:  # as calibrate: Richardson on pinned grids
-        sim = (4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0] - sim) / 3.0
+    sim = (4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0] - sim) / 3.0
     ok = np.isfinite(record.w_m)
     return Calibration(
         v,

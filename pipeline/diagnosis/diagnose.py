@@ -33,6 +33,11 @@ EXPLAIN_FRACTION = 0.5
 #: Above this multiple of the noise floor a model is never declared complete.
 COMPLETE_RATIO = 1.5
 
+GLOBAL_RETRIES = 2
+"""Far from the noise, candidates (at most this many) whose local refit explains too little are
+refitted globally: the parent's values can sit in a local minimum of the new model (on an
+undamped bridge the free vibration's phase makes the misfit multimodal in EI)."""
+
 
 @dataclass
 class Diagnosis:
@@ -131,6 +136,7 @@ def diagnose(
     varying = [c for c in promising if get_effect(c.effect).time_varying]
     chosen = [c for c in promising if not get_effect(c.effect).time_varying][:n_refit]
     chosen += varying[:1]
+    retries = 0
     for cand in chosen:
         refit_model = model.with_effect(cand.effect)
         refit = calibrate(
@@ -142,6 +148,24 @@ def diagnose(
             seed=seed,
             exact_polish=False,
         )
+        excess = calibration.error - calibration.noise_floor
+        if (
+            retries < GLOBAL_RETRIES
+            and calibration.error > COMPLETE_RATIO * calibration.noise_floor
+            and calibration.error - refit.error < EXPLAIN_FRACTION * excess
+            and not get_effect(cand.effect).time_varying
+        ):
+            retries += 1
+            wide = calibrate(
+                refit_model,
+                record,
+                identify=False,
+                start_values=values,
+                seed=seed,
+                exact_polish=False,
+            )
+            if wide.error < refit.error:
+                refit = wide
         drop = chi0 - _whitened_chi2(whiten, record.w_m - refit.simulated_m)
         k = max(len(refit.fitted) - len(calibration.fitted), 1)
         cand.refit_error = refit.error
@@ -159,7 +183,6 @@ def diagnose(
             float(scipy.stats.chi2.sf(max(drop, 0.0), k)) * 0.5 if drop > 0 else 1.0
         )
         cand.bic_drop = drop - k * math.log(n_eff)
-        excess = calibration.error - calibration.noise_floor
         explains = calibration.error - refit.error >= EXPLAIN_FRACTION * excess
         significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0 and explains
         if significant and (best is None or cand.bic_drop > best[0]):

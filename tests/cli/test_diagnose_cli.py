@@ -1,9 +1,11 @@
 """The loop through the command line on a synthetic campaign with a hidden laser drift:
 diagnose names it, ``model add`` writes the next version, calibrate fills its ledger row and the
 error falls to the noise; a user's effect in a module next to the model file is
-contract-checked and ranked with the built-in ones."""
+contract-checked and ranked with the built-in ones, and so is one from an installed package
+(the ``ballast.effects`` entry-point group)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -11,6 +13,8 @@ import pytest
 
 from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
 from storage.delta import Store
+from tests.effect_plugin import NAME as EP_EFFECT
+from tests.effect_plugin import install_plugin
 
 USER_EFFECT = '''
 from dataclasses import dataclass
@@ -34,15 +38,25 @@ class LaserGain(Effect):
 '''
 
 
+ENV = dict(os.environ)
+
+
 def run(*args):
     return subprocess.run(
-        [sys.executable, "-m", "ballast", *args], capture_output=True, text=True, timeout=900
+        [sys.executable, "-m", "ballast", *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=ENV,
     )
 
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     root = tmp_path_factory.mktemp("loop")
+    # an installed package's effect (entry point) beside the module-path one
+    site = install_plugin(root)
+    ENV["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
     spec = SynthSpec(
         campaign_id="drift-span",
         passages=(
@@ -108,7 +122,7 @@ def test_diagnose_add_calibrate_ledger(campaign):
     assert [b["name"] for b in d["bands"]] == ["quasi_static", "first_mode", "higher"]
     for c in d["candidates"]:
         assert set(c) >= {"effect", "score", "p_value", "expected_error", "refit_error", "params"}
-    assert "laser_gain" in {c["effect"] for c in d["candidates"]}
+    assert {"laser_gain", EP_EFFECT} <= {c["effect"] for c in d["candidates"]}
     assert d["verdict"] == "sensor_drift"
     assert d["error"] > 1.5 * d["noise_floor"]
     r = run("model", "add", str(model), "sensor_drift", "--json")
