@@ -15,7 +15,7 @@ from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError
 from pipeline.physics.assembly import Beam
-from pipeline.updating.beam import beam_mac, update_beam
+from pipeline.updating.beam import beam_mac, mismatched_shapes, update_beam
 from schemas.tables import RESULTS
 from storage.delta import Store
 from storage.raw import NotInStore, accel_records, campaign_manifest, code_version, latest_ingest
@@ -172,6 +172,12 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
                 m["order"],
                 b.span_m,
             )
+        )
+    bad = mismatched_shapes([m["order"] for m in bending], [m["f_Hz"] for m in bending], macs)
+    if bad:
+        raise InputError(
+            f"campaign {args.campaign!r}: " + "; ".join(bad) + ": its shape is not that beam "
+            "mode (the ambient record may have missed a mode); choose the modes with --modes"
         )
     run_id = uuid.uuid4().hex[:12]
     store.merge(

@@ -102,3 +102,24 @@ def beam_mac(shape: np.ndarray, x_m: np.ndarray, n: int, span_m: float) -> float
     ref = np.sin(n * np.pi * np.asarray(x_m) / span_m)
     s = np.asarray(shape, float)
     return float((s @ ref) ** 2 / ((s @ s) * (ref @ ref)))
+
+
+MAC_MIN = 0.8
+"""Least MAC between an identified bending mode's shape and ``sin(n pi x / L)`` for the mode to
+be used as the beam's n-th mode."""
+
+
+def mismatched_shapes(
+    orders: Sequence[int], f_Hz: Sequence[float], macs: Sequence[float], mac_min: float = MAC_MIN
+) -> list[str]:
+    """Descriptions of the modes whose shape does not look like the beam mode of their order.
+
+    A short ambient record can miss a mode, and the next one is then numbered in its place;
+    its frequency would set EI several times off.  Each entry names the mode, its frequency and
+    its MAC.
+    """
+    return [
+        f"bending mode {n} ({f:.3f} Hz) has MAC {mac:.3g} with sin({n} pi x / L), below {mac_min}"
+        for n, f, mac in zip(orders, f_Hz, macs, strict=True)
+        if not mac >= mac_min
+    ]

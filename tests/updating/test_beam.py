@@ -7,7 +7,7 @@ from pipeline.physics import paper
 from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.model import BridgeCase, Model
 from pipeline.physics.trains import paper_train
-from pipeline.updating.beam import beam_mac, update_beam
+from pipeline.updating.beam import beam_mac, mismatched_shapes, update_beam
 
 #: eigh's round-off on the first eigenvalue: eps times (2N / pi)^4 = 6.6e6 at N = 80
 EIGH_RTOL = 100 * np.finfo(float).eps * (2 * 80 / np.pi) ** 4
@@ -37,3 +37,14 @@ def test_beam_mac():
     x = np.linspace(0, 19.85, 7)
     assert beam_mac(np.sin(np.pi * x / 19.85), x, 1, 19.85) == pytest.approx(1.0)
     assert beam_mac(np.sin(np.pi * x / 19.85), x, 2, 19.85) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_mode_numbered_in_place_of_a_missed_one_is_named():
+    x = np.array([2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 17.5])
+    span = 20.0
+    first, second = np.sin(np.pi * x / span), np.sin(2 * np.pi * x / span)
+    macs = [beam_mac(first, x, 1, span), beam_mac(second, x, 1, span)]
+    # the second bending mode's shape is orthogonal to the first's on symmetric sensors
+    assert macs[0] == pytest.approx(1.0, abs=1e-12) and macs[1] < 1e-12
+    bad = mismatched_shapes([1, 1], [4.0, 16.0], macs)
+    assert len(bad) == 1 and "16.000 Hz" in bad[0] and "bending mode 1" in bad[0]
