@@ -256,15 +256,15 @@ def simulate_time_varying(
     # with nothing on the span the map is the structure's own: formed once
     x_all = v * t[:, None] - offsets
     loaded = np.flatnonzero(np.any((x_all > 0) & (x_all < span), axis=1)[1:]) + 1
-    phi_off, f_off, _ = transitions(np.array([-1e9]))
+    phi_off = transitions(np.array([-1e9]))[0][0]
     where = np.full(nt, -1)
     where[loaded] = np.arange(len(loaded))
     chunk_steps = max(16, int(4e6 // n_state**2))
-    block, phi, f = -1, phi_off, f_off
+    block, phi, f = -1, None, None
     for k in range(1, nt):
         j = where[k]
         if j < 0:
-            state = phi_off[0] @ state
+            state = phi_off @ state
         else:
             if j // chunk_steps != block:
                 block = j // chunk_steps

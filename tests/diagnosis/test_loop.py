@@ -96,4 +96,7 @@ def test_nothing_hidden_gives_none():
 @pytest.mark.slow
 def test_false_alarm_rate_over_40_seeds():
     verdicts = false_alarm_verdicts(range(40))
-    assert sum(v == "none" for v in verdicts) >= 38, verdicts
+    alarms = [v for v in verdicts if v != "none"]
+    # the measured rate, for docs/diagnosis.md (shown with pytest -s)
+    print(f"false alarms: {len(alarms)} of 40 ({alarms})")
+    assert len(alarms) <= 2, verdicts
