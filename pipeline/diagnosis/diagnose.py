@@ -34,9 +34,9 @@ EXPLAIN_FRACTION = 0.5
 COMPLETE_RATIO = 1.5
 
 GLOBAL_RETRIES = 2
-"""Far from the noise, candidates (at most this many) whose local refit explains too little are
-refitted globally: the parent's values can sit in a local minimum of the new model (on an
-undamped bridge the free vibration's phase makes the misfit multimodal in EI)."""
+"""Far from the noise, when no local refit explains the record, the best-ranked candidates (at
+most this many) are refitted globally: the parent's values can sit in a local minimum of the new
+model (on an undamped bridge the free vibration's phase makes the misfit multimodal in EI)."""
 
 
 @dataclass
@@ -136,49 +136,19 @@ def diagnose(
     varying = [c for c in promising if get_effect(c.effect).time_varying]
     chosen = [c for c in promising if not get_effect(c.effect).time_varying][:n_refit]
     chosen += varying[:1]
-    retries = 0
-    for cand in chosen:
-        refit_model = model.with_effect(cand.effect)
-        refit = calibrate(
-            refit_model,
-            record,
-            method="local",
-            identify=False,
-            start_values=values,
-            seed=seed,
-            exact_polish=False,
-        )
-        excess = calibration.error - calibration.noise_floor
-        if (
-            retries < GLOBAL_RETRIES
-            and calibration.error > COMPLETE_RATIO * calibration.noise_floor
-            and calibration.error - refit.error < EXPLAIN_FRACTION * excess
-            and not get_effect(cand.effect).time_varying
-        ):
-            retries += 1
-            wide = calibrate(
-                refit_model,
-                record,
-                identify=False,
-                start_values=values,
-                seed=seed,
-                exact_polish=False,
-            )
-            if wide.error < refit.error:
-                refit = wide
+    excess = calibration.error - calibration.noise_floor
+
+    def judge(cand: Candidate, refit: Calibration) -> None:
+        """Record a candidate's refit and keep it as the verdict if it is the best so far."""
+        nonlocal best
         drop = chi0 - _whitened_chi2(whiten, record.w_m - refit.simulated_m)
         k = max(len(refit.fitted) - len(calibration.fitted), 1)
         cand.refit_error = refit.error
+        prefix = f"{cand.effect}."
         cand.params = {
-            key.split(".", 1)[1]: v
-            for key, v in refit.values.items()
-            if key.startswith(f"{cand.effect}.")
+            key[len(prefix) :]: v for key, v in refit.values.items() if key.startswith(prefix)
         }
-        cand.std = {
-            key.split(".", 1)[1]: v
-            for key, v in refit.std.items()
-            if key.startswith(f"{cand.effect}.")
-        }
+        cand.std = {key[len(prefix) :]: v for key, v in refit.std.items() if key.startswith(prefix)}
         cand.refit_p_value = (
             float(scipy.stats.chi2.sf(max(drop, 0.0), k)) * 0.5 if drop > 0 else 1.0
         )
@@ -187,6 +157,26 @@ def diagnose(
         significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0 and explains
         if significant and (best is None or cand.bic_drop > best[0]):
             best = (cand.bic_drop, cand, refit)
+
+    def refit_with(cand: Candidate, method: str) -> Calibration:
+        return calibrate(
+            model.with_effect(cand.effect),
+            record,
+            method=method,
+            identify=False,
+            start_values=values,
+            seed=seed,
+            exact_polish=False,
+        )
+
+    for cand in chosen:
+        judge(cand, refit_with(cand, "local"))
+    if best is None and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
+        retry = [c for c in chosen if not get_effect(c.effect).time_varying]
+        for cand in retry[:GLOBAL_RETRIES]:
+            wide = refit_with(cand, "global")
+            if wide.error < cand.refit_error:
+                judge(cand, wide)
     refitted = [c for c in candidates if math.isfinite(c.bic_drop)]
     rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
     candidates = sorted(refitted, key=lambda c: -c.bic_drop) + rest
