@@ -10,13 +10,14 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import calibrate, demo, ingest, oma, physics, sensitivity
+from ballast.commands import calibrate, demo, ingest, oma, physics, sensitivity, serve
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
 from schemas.model_spec import ModelFileError
+from storage.raw import NotInStore
 
-BAD_INPUT = (InputError, ModelFileError, EffectError, TrainError)
+BAD_INPUT = (InputError, ModelFileError, EffectError, TrainError, NotInStore)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.add_parsers(sub)
     sensitivity.add_parsers(sub)
     physics.add_parsers(sub)
+    serve.add_parsers(sub)
     return parser
 
 

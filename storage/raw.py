@@ -12,17 +12,9 @@ import pyarrow as pa
 
 from pipeline.ingest.campaign import Campaign
 from schemas.tables import RESULTS
-from storage.delta import Store
+from storage.delta import Store, code_version
 
-
-def code_version() -> str:
-    """The installed ballast version."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ballast")
-    except PackageNotFoundError:
-        return "0+unknown"
+__all__ = ["NotInStore", "Store", "code_version", "latest_ingest", "write_campaign"]
 
 
 def samples_table(campaign: Campaign, kind: str) -> pa.Table:

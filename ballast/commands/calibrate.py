@@ -22,62 +22,15 @@ from ballast.commands.passages import (
     latest_calibration,
     latest_calibration_params,
     passage_case,
+    write_calibration,
 )
 from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.calibration.fit import Calibration, calibrate, calibrate_joint
+from pipeline.calibration.fit import calibrate, calibrate_joint
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.model_file import load_model_version
-from pipeline.report.figures import plot_calibration
 from pipeline.signal.passage import PassageError
-from schemas.tables import RESULTS
 from storage.delta import Store
 from storage.raw import NotInStore, campaign_manifest
-
-
-def write_calibration(job: PassageJob, cal: Calibration, *, joint: bool = False) -> dict:
-    """Write one passage's ``calibrations`` and ``ledger`` rows and its figure; the JSON entry."""
-    prov = job.provenance()
-    params = cal.params_json()
-    figure = plot_calibration(
-        job.record.t_s,
-        job.record.w_m,
-        cal.simulated_m,
-        job.record.noise_std_m,
-        job.figure_path("calibration"),
-        title=(
-            f"{job.campaign} {job.passage.id}, model {job.version.name} "
-            f"({job.version.version_id[:12]}): Eq. 25 error {cal.error:.4f}, "
-            f"noise floor {cal.noise_floor:.4f}"
-        ),
-    )
-    row = {
-        **prov,
-        "params": json.dumps(params),
-        "error": cal.error,
-        "correlation": cal.correlation,
-        "noise_floor": cal.noise_floor,
-    }
-    job.store.merge("calibrations", pa.Table.from_pylist([row], schema=RESULTS["calibrations"]))
-    ledger = {
-        **prov,
-        "model_name": job.version.name,
-        "parent": job.version.parent,
-        "error": cal.error,
-        "correlation": cal.correlation,
-    }
-    job.store.merge("ledger", pa.Table.from_pylist([ledger], schema=RESULTS["ledger"]))
-    return {
-        "passage": job.passage.id,
-        "model_version": job.version.version_id,
-        "params": params,
-        "error": cal.error,
-        "correlation": cal.correlation,
-        "noise_floor": cal.noise_floor,
-        "fitted": cal.fitted,
-        "notes": cal.notes,
-        "joint": joint,
-        "figure": str(figure),
-    }
 
 
 def _parent_values(job: PassageJob) -> dict[str, float] | None:

@@ -9,10 +9,12 @@ import math
 import os
 from pathlib import Path
 
-import pyarrow as pa
-
-from ballast.commands.calibrate import write_calibration
-from ballast.commands.passages import PassageJob, latest_calibration_params
+from ballast.commands.passages import (
+    PassageJob,
+    latest_calibration_params,
+    write_calibration,
+    write_diagnosis,
+)
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.calibration.fit import calibrate, evaluate
 from pipeline.diagnosis import diagnose
@@ -21,7 +23,6 @@ from pipeline.physics.model_file import load_model_version
 from pipeline.report.figures import plot_diagnosis, plot_ledger
 from pipeline.signal.passage import PassageError
 from schemas.model_spec import ModelFileError
-from schemas.tables import RESULTS
 from storage.delta import Store
 from storage.raw import NotInStore
 
@@ -64,7 +65,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             f"{d.error:.4g} ({d.error / d.noise_floor:.2f} x noise floor); verdict {d.verdict}"
         ),
     )
-    body = d.as_json()
+    body = write_diagnosis(job, d)
     out = {
         "passage": job.passage.id,
         "model_version": job.version.version_id,
@@ -72,15 +73,6 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         "notes": notes + cal.notes + d.notes,
         "figure": str(figure),
     }
-    row = {
-        **job.provenance(),
-        "error": d.error,
-        "correlation": d.correlation,
-        "noise_floor": d.noise_floor,
-        "verdict": d.verdict,
-        "report": json.dumps(body, default=float),
-    }
-    store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
     if args.json:
         emit_json(out)
         return 0

@@ -3,56 +3,32 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
-import uuid
-from datetime import UTC, datetime
-
-import numpy as np
-import pyarrow as pa
 
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError
-from pipeline.physics.assembly import Beam
-from pipeline.updating.beam import beam_mac, update_beam
-from schemas.tables import RESULTS
 from storage.delta import Store
-from storage.raw import NotInStore, accel_records, campaign_manifest, code_version, latest_ingest
-
-
-def _rows(table: str, rows: list[dict], *, run_id: str, campaign: str, input_hash: str) -> pa.Table:
-    now = datetime.now(UTC)
-    prov = {
-        "run_id": run_id,
-        "campaign": campaign,
-        "passage": None,
-        "model_version": None,
-        "input_hash": input_hash,
-        "code_version": code_version(),
-        "created_at": now,
-    }
-    return pa.Table.from_pylist([{**prov, **r} for r in rows], schema=RESULTS[table])
-
-
-def _settings_hash(ingest_hash: str, settings: dict) -> str:
-    return hashlib.sha256((ingest_hash + json.dumps(settings, sort_keys=True)).encode()).hexdigest()
+from storage.raw import NotInStore, campaign_manifest
+from storage.results import (
+    identified_bending,
+    oma_input,
+    update_beam_from_modes,
+    write_beam_update,
+    write_modes,
+)
 
 
 def cmd_oma(args: argparse.Namespace) -> int:
     """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
     store = Store(args.store)
     try:
-        manifest = campaign_manifest(store, args.campaign)
-        ingest = latest_ingest(store, args.campaign)
-        sensors = [a for a in manifest.accelerometers if a.direction == "z"]
-        y, fs, delays = accel_records(store, args.campaign, [a.id for a in sensors])
+        data = oma_input(store, args.campaign)
         result = identify_modes(
-            y,
-            fs,
-            [a.id for a in sensors],
-            np.array([a.y_m for a in sensors]),
-            delays,
+            data.y,
+            data.fs,
+            data.ids,
+            data.y_m,
+            data.delays_s,
             i=args.i,
             max_order=args.order,
             n_blocks=args.blocks,
@@ -60,43 +36,9 @@ def cmd_oma(args: argparse.Namespace) -> int:
         )
     except (NotInStore, OMAError, ValueError) as exc:
         raise InputError(str(exc)) from None
-    input_hash = _settings_hash(ingest["input_hash"], result.settings)
-    run_id = uuid.uuid4().hex[:12]
-    modes = result.modes_json()
-    store.merge(
-        "poles",
-        _rows(
-            "poles",
-            result.pole_rows(),
-            run_id=run_id,
-            campaign=args.campaign,
-            input_hash=input_hash,
-        ),
-    )
-    store.merge(
-        "modes",
-        _rows(
-            "modes",
-            [
-                {
-                    "mode_id": k,
-                    "f_Hz": m["f_Hz"],
-                    "f_std_Hz": m["f_std_Hz"],
-                    "zeta": m["zeta"],
-                    "zeta_std": m["zeta_std"],
-                    "kind": m["kind"],
-                    "order": m["order"],
-                    "mpc": m["mpc"],
-                    "shape": json.dumps(m["shape"]),
-                }
-                for k, m in enumerate(modes)
-            ],
-            run_id=run_id,
-            campaign=args.campaign,
-            input_hash=input_hash,
-        ),
-    )
-    figures = store.root / "figures" / args.campaign
+    y, fs, sensors, delays = data.y, data.fs, data.sensors, data.delays_s
+    _, modes = write_modes(store, args.campaign, result, data.ingest_hash)
+    figures = store.files_root / "figures" / args.campaign
     figures.mkdir(parents=True, exist_ok=True)
     from pipeline.report.figures import plot_stabilization
 
@@ -132,69 +74,14 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
     store = Store(args.store)
     try:
         manifest = campaign_manifest(store, args.campaign)
+        latest, bending = identified_bending(store, args.campaign, args.modes)
     except NotInStore as exc:
         raise InputError(str(exc)) from None
-    modes = store.read("modes").to_pylist()
-    mine = [m for m in modes if m["campaign"] == args.campaign]
-    if not mine:
-        raise InputError(
-            f"campaign {args.campaign!r} has no identified modes; run ballast oma first"
-        )
-    latest = max(mine, key=lambda m: m["created_at"])["input_hash"]
-    bending = sorted(
-        (m for m in mine if m["input_hash"] == latest and m["kind"] == "bending"),
-        key=lambda m: m["order"],
-    )
-    if args.modes:
-        bending = [m for m in bending if m["order"] in args.modes]
-    if not bending:
-        raise InputError(f"campaign {args.campaign!r}: no bending mode to update the beam with")
-    b = manifest.bridge
-    track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
-    stds = [m["f_std_Hz"] for m in bending]
-    update = update_beam(
-        [m["f_Hz"] for m in bending],
-        span_m=b.span_m,
-        mass_kg_m=b.mass_per_length_kg_m,
-        modes=[m["order"] for m in bending],
-        f_std_Hz=stds if all(np.isfinite(stds)) else None,
-        track=track,
-    )
-    sensors = {a.id: a for a in manifest.accelerometers}
-    macs = []
-    for m in bending:
-        shape = json.loads(m["shape"])
-        ids = [k for k in shape if k in sensors]
-        macs.append(
-            beam_mac(
-                np.array([shape[k] for k in ids]),
-                np.array([sensors[k].x_m for k in ids]),
-                m["order"],
-                b.span_m,
-            )
-        )
-    run_id = uuid.uuid4().hex[:12]
-    store.merge(
-        "beam_updates",
-        _rows(
-            "beam_updates",
-            [
-                {
-                    "EI_Nm2": update.EI_Nm2,
-                    "EI_std_Nm2": update.EI_std_Nm2,
-                    "f_theo_Hz": json.dumps(update.f_theo_Hz),
-                    "mac": json.dumps(macs),
-                    "modes_used": json.dumps(update.modes_used),
-                }
-            ],
-            run_id=run_id,
-            campaign=args.campaign,
-            input_hash=latest,
-        ),
-    )
+    update, macs = update_beam_from_modes(manifest, bending)
+    write_beam_update(store, args.campaign, update, macs, latest, None)
     from pipeline.report.figures import plot_objective
 
-    figures = store.root / "figures" / args.campaign
+    figures = store.files_root / "figures" / args.campaign
     figures.mkdir(parents=True, exist_ok=True)
     fig = plot_objective(update, figures / "objective.png")
     out = {

@@ -8,16 +8,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import pyarrow as pa
-
-from ballast.commands.passages import PassageJob
+from ballast.commands.passages import PassageJob, write_sensitivity
 from ballast.output import InputError, add_store_argument, emit_json, progress_bar
 from pipeline.calibration.sensitivity import Correlation, Peak, sobol_indices
 from pipeline.calibration.space import ParameterSpace
 from pipeline.physics.model import FAST
 from pipeline.report.figures import plot_sobol
 from pipeline.signal.passage import PassageError
-from schemas.tables import RESULTS
 from storage.delta import Store
 from storage.raw import NotInStore
 
@@ -52,13 +49,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=bar.update,
         )
-    prov = job.provenance()
-    rows = [
-        {**prov, "output": out, "param": k, **v}
-        for out, d in result.indices.items()
-        for k, v in d.items()
-    ]
-    store.merge("sensitivity", pa.Table.from_pylist(rows, schema=RESULTS["sensitivity"]))
+    write_sensitivity(job, result.indices)
     figure = plot_sobol(
         result.indices,
         job.figure_path("sobol"),

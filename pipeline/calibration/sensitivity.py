@@ -96,6 +96,7 @@ def sobol_indices(
     workers: int | None = 1,
     progress: Callable[[int], None] | None = None,
     num_resamples: int = 200,
+    mapper: Callable[[Callable[[np.ndarray], np.ndarray], np.ndarray], np.ndarray] | None = None,
 ) -> SobolResult:
     """Sobol S1 and ST of scalar outputs of a simulated record.
 
@@ -122,6 +123,9 @@ def sobol_indices(
         Called with the number of runs done.
     num_resamples : int
         Bootstrap resamples for the 95 % confidence intervals.
+    mapper : callable, optional
+        ``mapper(func, rows)`` returns ``[func(r) for r in rows]`` as an array, run where it
+        likes (the flows spread chunks of rows over tasks); default: ``workers`` processes.
     """
     if n < 2 or n & (n - 1):
         raise ValueError(f"n must be a power of 2 >= 2 (Saltelli's scheme), got {n}")
@@ -135,7 +139,10 @@ def sobol_indices(
         fixed=dict(fixed or {}),
         outputs=tuple(outputs.values()),
     )
-    y = map_rows(func, x, workers=workers, progress=progress)
+    if mapper is not None:
+        y = np.asarray(mapper(func, x))
+    else:
+        y = map_rows(func, x, workers=workers, progress=progress)
     indices: dict[str, dict[str, dict[str, float]]] = {}
     for j, name in enumerate(outputs):
         col = y[:, j]

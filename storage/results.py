@@ -1,0 +1,185 @@
+"""The identification and beam-updating stages between the store and the pipeline, for the
+CLI and the flows alike: their inputs read from the store, their rows written back."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import uuid
+from dataclasses import dataclass
+from datetime import UTC, datetime
+
+import numpy as np
+import pyarrow as pa
+
+from schemas.tables import RESULTS
+from storage.delta import Store
+from storage.raw import NotInStore, accel_records, campaign_manifest, code_version, latest_ingest
+
+
+def result_rows(
+    table: str, rows: list[dict], *, run_id: str, campaign: str, input_hash: str
+) -> pa.Table:
+    """Campaign-level result rows (no passage, no model version) with their provenance."""
+    prov = {
+        "run_id": run_id,
+        "campaign": campaign,
+        "passage": None,
+        "model_version": None,
+        "input_hash": input_hash,
+        "code_version": code_version(),
+        "created_at": datetime.now(UTC),
+    }
+    return pa.Table.from_pylist([{**prov, **r} for r in rows], schema=RESULTS[table])
+
+
+def settings_hash(ingest_hash: str, settings: dict) -> str:
+    """The input hash of a stage: the ingest's input hash and the stage's settings."""
+    return hashlib.sha256((ingest_hash + json.dumps(settings, sort_keys=True)).encode()).hexdigest()
+
+
+@dataclass
+class OMAInput:
+    """What identification reads: the vertical accelerometers' records and their positions."""
+
+    sensors: list
+    y: np.ndarray
+    fs: float
+    delays_s: np.ndarray
+    ingest_hash: str
+
+    @property
+    def ids(self) -> list[str]:
+        """Sensor ids, in the order of the rows of ``y``."""
+        return [a.id for a in self.sensors]
+
+    @property
+    def y_m(self) -> np.ndarray:
+        """Transverse positions (m) of the sensors."""
+        return np.array([a.y_m for a in self.sensors])
+
+
+def oma_input(store: Store, campaign: str) -> OMAInput:
+    """The campaign's vertical accelerometer records from the store."""
+    manifest = campaign_manifest(store, campaign)
+    ingest = latest_ingest(store, campaign)
+    sensors = [a for a in manifest.accelerometers if a.direction == "z"]
+    y, fs, delays = accel_records(store, campaign, [a.id for a in sensors])
+    return OMAInput(sensors, y, fs, delays, ingest["input_hash"])
+
+
+def write_modes(
+    store: Store, campaign: str, result, ingest_hash: str, run_id: str | None = None
+) -> tuple[str, list[dict]]:
+    """Write the ``poles`` and ``modes`` rows of an identification.
+
+    Returns the stage's input hash (ingest and settings) and the modes as JSON.
+    """
+    run_id = run_id or uuid.uuid4().hex[:12]
+    input_hash = settings_hash(ingest_hash, result.settings)
+    modes = result.modes_json()
+    store.merge(
+        "poles",
+        result_rows(
+            "poles", result.pole_rows(), run_id=run_id, campaign=campaign, input_hash=input_hash
+        ),
+    )
+    rows = [
+        {
+            "mode_id": k,
+            "f_Hz": m["f_Hz"],
+            "f_std_Hz": m["f_std_Hz"],
+            "zeta": m["zeta"],
+            "zeta_std": m["zeta_std"],
+            "kind": m["kind"],
+            "order": m["order"],
+            "mpc": m["mpc"],
+            "shape": json.dumps(m["shape"]),
+        }
+        for k, m in enumerate(modes)
+    ]
+    store.merge(
+        "modes", result_rows("modes", rows, run_id=run_id, campaign=campaign, input_hash=input_hash)
+    )
+    return input_hash, modes
+
+
+def identified_bending(
+    store: Store, campaign: str, orders: list[int] | None = None
+) -> tuple[str, list[dict]]:
+    """The bending modes of the campaign's latest identification (``orders``: only these).
+
+    Returns that identification's input hash and its bending ``modes`` rows by order.
+    """
+    mine = [m for m in store.read("modes").to_pylist() if m["campaign"] == campaign]
+    if not mine:
+        raise NotInStore(f"campaign {campaign!r} has no identified modes; run ballast oma first")
+    latest = max(mine, key=lambda m: m["created_at"])["input_hash"]
+    bending = sorted(
+        (m for m in mine if m["input_hash"] == latest and m["kind"] == "bending"),
+        key=lambda m: m["order"],
+    )
+    if orders:
+        bending = [m for m in bending if m["order"] in orders]
+    if not bending:
+        raise NotInStore(f"campaign {campaign!r}: no bending mode to update the beam with")
+    return latest, bending
+
+
+def update_beam_from_modes(manifest, bending: list[dict]):
+    """Beam updating from identified bending ``modes`` rows; returns ``(update, macs)``.
+
+    ``macs`` are the MACs of the identified shapes against the sine shapes.
+    """
+    from pipeline.physics.assembly import Beam
+    from pipeline.updating.beam import beam_mac, update_beam
+
+    b = manifest.bridge
+    track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
+    stds = [m["f_std_Hz"] for m in bending]
+    update = update_beam(
+        [m["f_Hz"] for m in bending],
+        span_m=b.span_m,
+        mass_kg_m=b.mass_per_length_kg_m,
+        modes=[m["order"] for m in bending],
+        f_std_Hz=stds if all(np.isfinite(stds)) else None,
+        track=track,
+    )
+    sensors = {a.id: a for a in manifest.accelerometers}
+    macs = []
+    for m in bending:
+        shape = json.loads(m["shape"])
+        ids = [k for k in shape if k in sensors]
+        macs.append(
+            beam_mac(
+                np.array([shape[k] for k in ids]),
+                np.array([sensors[k].x_m for k in ids]),
+                m["order"],
+                b.span_m,
+            )
+        )
+    return update, macs
+
+
+def write_beam_update(
+    store: Store, campaign: str, update, macs: list[float], input_hash: str, run_id: str | None
+) -> int:
+    """Write the ``beam_updates`` row; returns the rows written (0: already there)."""
+    return store.merge(
+        "beam_updates",
+        result_rows(
+            "beam_updates",
+            [
+                {
+                    "EI_Nm2": update.EI_Nm2,
+                    "EI_std_Nm2": update.EI_std_Nm2,
+                    "f_theo_Hz": json.dumps(update.f_theo_Hz),
+                    "mac": json.dumps(macs),
+                    "modes_used": json.dumps(update.modes_used),
+                }
+            ],
+            run_id=run_id or uuid.uuid4().hex[:12],
+            campaign=campaign,
+            input_hash=input_hash,
+        ),
+    )

@@ -1,0 +1,168 @@
+"""A real Prefect server and ``ballast serve`` for the end-to-end tests, started on 127.0.0.1
+with a temporary PREFECT_HOME and a free port, and stopped by PID."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def prefect_env(home: Path, api_url: str, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    env.update(
+        PREFECT_HOME=str(home),
+        PREFECT_API_URL=api_url,
+        PREFECT_SERVER_ANALYTICS_ENABLED="false",
+        PREFECT_UI_ENABLED="false",
+        PREFECT_CLI_COLORS="false",
+        PREFECT_CLI_WRAP_LINES="false",
+        PREFECT_LOGGING_LEVEL="INFO",
+        PYTHONPATH=os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+        **extra,
+    )
+    return env
+
+
+def stop(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    """SIGTERM the process group the process leads, SIGKILL if it lingers."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    except ProcessLookupError:
+        pass
+
+
+def kill(proc: subprocess.Popen) -> None:
+    """SIGKILL the process group the process leads (a crash)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(10)
+
+
+class Server:
+    """``prefect server start`` in the background; ``api_url`` once healthy."""
+
+    def __init__(self, home: Path) -> None:
+        self.home = home
+        self.port = free_port()
+        self.api_url = f"http://127.0.0.1:{self.port}/api"
+        self.env = prefect_env(home, self.api_url)
+        self.log = (home / "server.log").open("wb")
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "prefect",
+                "server",
+                "start",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+            ],
+            env=self.env,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"prefect server exited: {(home / 'server.log').read_text()}")
+            try:
+                with urllib.request.urlopen(f"{self.api_url}/health", timeout=2) as r:
+                    if r.status == 200:
+                        return
+            except OSError:
+                time.sleep(0.3)
+        raise RuntimeError("prefect server did not become healthy in 120 s")
+
+    def api(self, method: str, path: str, body: dict | None = None):
+        req = urllib.request.Request(
+            f"{self.api_url}{path}",
+            method=method,
+            data=None if body is None else json.dumps(body).encode(),
+            headers={"Content-Type": "application/json"},
+        )
+        with urllib.request.urlopen(req, timeout=30) as r:
+            return json.loads(r.read() or b"null")
+
+    def flow_run(self, run_id: str) -> dict:
+        return self.api("GET", f"/flow_runs/{run_id}")
+
+    def wait(self, run_id: str, timeout: float = 300.0) -> dict:
+        """Poll until the flow run is in a final state; returns the run."""
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            run = self.flow_run(run_id)
+            if run["state"]["type"] in ("COMPLETED", "FAILED", "CRASHED", "CANCELLED"):
+                return run
+            time.sleep(0.5)
+        raise TimeoutError(f"flow run {run_id} not finished after {timeout} s: {run['state']}")
+
+    def deployment_ready(self, name: str, timeout: float = 90.0) -> None:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            found = self.api("POST", "/deployments/filter", {"limit": 50})
+            if any(f"{d_flow(self, d)}/{d['name']}" == name for d in found):
+                return
+            time.sleep(0.5)
+        raise TimeoutError(f"deployment {name} not registered in {timeout} s")
+
+    def stop(self) -> None:
+        stop(self.proc)
+        self.log.close()
+
+
+def d_flow(server: Server, d: dict) -> str:
+    return server.api("GET", f"/flows/{d['flow_id']}")["name"]
+
+
+def start_serve(server: Server, cwd: Path, log: Path, **env: str) -> subprocess.Popen:
+    """``ballast serve`` against the server, in its own process group."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "ballast", "serve"],
+        cwd=cwd,
+        env={**server.env, **env},
+        stdout=log.open("ab"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
+def run_deployment(server: Server, name: str, **params) -> subprocess.CompletedProcess:
+    """``prefect deployment run NAME -p k=v ...`` (values as JSON)."""
+    cmd = [sys.executable, "-m", "prefect", "deployment", "run", name]
+    for k, v in params.items():
+        cmd += ["-p", f"{k}={v if isinstance(v, str) else json.dumps(v)}"]
+    return subprocess.run(cmd, env=server.env, capture_output=True, text=True, timeout=120)
+
+
+def run_id_of(out: str) -> str:
+    """The flow run id printed by ``prefect deployment run``."""
+    for line in out.splitlines():
+        if "UUID" in line:
+            return line.split()[-1].strip()
+    raise ValueError(f"no flow run id in: {out}")
