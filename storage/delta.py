@@ -168,9 +168,35 @@ class Store:
             meta[f"{TAG_PREFIX}campaign"] = campaign
         return CommitProperties(custom_metadata=meta)
 
-    def _prepare(self, table: str) -> None:
+    def _create(self, table: str) -> DeltaTable:
+        """The table, created empty first if needed.
+
+        Rows always reach a table through a merge or a predicate overwrite, never through the
+        table's first write: a blind first write that loses the race with another writer's is
+        rebased by delta-rs into an append, duplicating rows; creating an empty table is a
+        commit of version 0 that only one writer can make.
+        """
+        dt = self.table(table)
+        if dt is not None:
+            return dt
         if not self.remote:
             Path(self.uri(table)).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            DeltaTable.create(
+                self.uri(table),
+                TABLES[table],
+                mode="ignore",
+                partition_by=["campaign"] if table in ("accel", "laser") else None,
+                storage_options=self.storage_options,
+                commit_properties=self.commit_properties(),
+            )
+        except DeltaError as exc:
+            if not _is_conflict(exc):
+                raise
+        dt = self.table(table)
+        if dt is None:
+            raise RuntimeError(f"table {table} could not be created at {self.uri(table)}")
+        return dt
 
     def table(
         self, table: str, version: int | None = None, as_of: datetime | str | None = None
@@ -267,20 +293,18 @@ class Store:
         new_hash = set(pc.unique(data["input_hash"]).to_pylist())
 
         def attempt() -> bool:
-            dt = self.table(table)
-            if dt is not None:
-                have = self.dataset(table).to_table(
-                    columns=["input_hash"], filter=pc.field("campaign") == campaign
-                )
-                if have.num_rows and set(pc.unique(have["input_hash"]).to_pylist()) == new_hash:
-                    return False
-            self._prepare(table)
+            self._create(table)
+            have = self.dataset(table).to_table(
+                columns=["input_hash"], filter=pc.field("campaign") == campaign
+            )
+            if have.num_rows and set(pc.unique(have["input_hash"]).to_pylist()) == new_hash:
+                return False
             write_deltalake(
                 self.uri(table),
                 data,
                 mode="overwrite",
                 partition_by=["campaign"],
-                predicate=f"campaign = '{campaign}'" if dt is not None else None,
+                predicate=f"campaign = '{campaign}'",
                 storage_options=self.storage_options,
                 commit_properties=self.commit_properties(campaign),
             )
@@ -325,17 +349,7 @@ class Store:
         )
 
         def attempt() -> int:
-            dt = self.table(table)
-            if dt is None:
-                self._prepare(table)
-                write_deltalake(
-                    self.uri(table),
-                    rows,
-                    mode="error",
-                    storage_options=self.storage_options,
-                    commit_properties=self.commit_properties(campaign),
-                )
-                return rows.num_rows
+            dt = self._create(table)
             existing = self.dataset(table).to_table(columns=content)
             todo = rows
             if existing.num_rows:
