@@ -32,6 +32,10 @@ def prefect_env(home: Path, api_url: str, **extra: str) -> dict[str, str]:
         PREFECT_CLI_COLORS="false",
         PREFECT_CLI_WRAP_LINES="false",
         PREFECT_LOGGING_LEVEL="INFO",
+        PREFECT_RUNNER_POLL_FREQUENCY="1",
+        OMP_NUM_THREADS="1",
+        OPENBLAS_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
         PYTHONPATH=os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
         **extra,
     )
@@ -62,10 +66,11 @@ def kill(proc: subprocess.Popen) -> None:
 
 
 class Server:
-    """``prefect server start`` in the background; ``api_url`` once healthy."""
+    """``prefect server start`` in the background (``wait_healthy`` before use)."""
 
     def __init__(self, home: Path) -> None:
         self.home = home
+        home.mkdir(parents=True, exist_ok=True)
         self.port = free_port()
         self.api_url = f"http://127.0.0.1:{self.port}/api"
         self.env = prefect_env(home, self.api_url)
@@ -87,6 +92,10 @@ class Server:
             stderr=subprocess.STDOUT,
             start_new_session=True,
         )
+
+    def wait_healthy(self) -> None:
+        """Block until the API answers (the server was started in ``__init__``)."""
+        home = self.home
         deadline = time.time() + 120
         while time.time() < deadline:
             if self.proc.poll() is not None:
