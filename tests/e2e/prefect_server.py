@@ -161,12 +161,38 @@ def start_serve(server: Server, cwd: Path, log: Path, **env: str) -> subprocess.
     )
 
 
-def run_deployment(server: Server, name: str, **params) -> subprocess.CompletedProcess:
+def deployment_run_command(name: str, **params) -> list[str]:
     """``prefect deployment run NAME -p k=v ...`` (values as JSON)."""
     cmd = [sys.executable, "-m", "prefect", "deployment", "run", name]
     for k, v in params.items():
         cmd += ["-p", f"{k}={v if isinstance(v, str) else json.dumps(v)}"]
-    return subprocess.run(cmd, env=server.env, capture_output=True, text=True, timeout=120)
+    return cmd
+
+
+def run_deployment(server: Server, name: str, **params) -> subprocess.CompletedProcess:
+    """Run ``prefect deployment run`` and wait for it (not for the flow run)."""
+    return run_deployments(server, [(name, params)])[0]
+
+
+def run_deployments(
+    server: Server, calls: list[tuple[str, dict]]
+) -> list[subprocess.CompletedProcess]:
+    """Several ``prefect deployment run`` commands at once (each is seconds of imports)."""
+    procs = [
+        subprocess.Popen(
+            deployment_run_command(name, **params),
+            env=server.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name, params in calls
+    ]
+    out = []
+    for p in procs:
+        stdout, stderr = p.communicate(timeout=120)
+        out.append(subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr))
+    return out
 
 
 def run_id_of(out: str) -> str:

@@ -27,6 +27,7 @@ from tests.e2e.prefect_server import (
     Server,
     kill,
     run_deployment,
+    run_deployments,
     run_id_of,
     start_serve,
     stop,
@@ -54,7 +55,7 @@ def write_campaigns(root: Path) -> dict:
         "span-a",
         (
             PassageSpec("P1", 200.0, lead_s=1.0, tail_s=1.0),
-            PassageSpec("P2", 150.0, fmt="csv", lead_s=1.0, tail_s=2.0),
+            PassageSpec("P2", 200.0, fmt="csv", lead_s=1.0, tail_s=1.0),
         ),
     )
     b = spec(
@@ -68,7 +69,7 @@ def write_campaigns(root: Path) -> dict:
     truth = write_synthetic_campaign(root / "a", root / "truth-a.json", a, seed=1)
     write_synthetic_campaign(root / "b", root / "truth-b.json", b, seed=2)
     write_synthetic_campaign(root / "c", root / "truth-c.json", c, seed=3)
-    shutil.copytree(root / "a", root / "bad")
+    shutil.copytree(root / "c", root / "bad")
     manifest = (root / "bad" / "campaign.toml").read_text()
     (root / "bad" / "campaign.toml").write_text(manifest.replace("span_m = ", "span_metres = "))
     return truth
@@ -100,7 +101,7 @@ def task_states(server: Server, flow_run_id: str) -> dict[str, str]:
     runs = server.api(
         "POST", "/task_runs/filter", {"flow_runs": {"id": {"any_": [flow_run_id]}}, "limit": 50}
     )
-    return {r["name"]: r["state"]["name"] for r in runs}
+    return {r["name"]: (r["state"] or {}).get("name") for r in runs}
 
 
 def trigger(server: Server, campaign_dir, **params) -> str:
@@ -128,25 +129,34 @@ def test_process_campaign_through_a_real_prefect_server(session):
     root, server = session["root"], session["server"]
     store = Store(root / "store")
 
-    # a parameter of the wrong type or name is refused, with Prefect's message
-    r = run_deployment(server, DEPLOYMENT, campaign_dir=str(root / "a"), seed="abc")
-    assert r.returncode != 0
-    assert "Validation failed for field 'seed'" in r.stdout + r.stderr
-    assert "'abc' is not of type 'integer'" in r.stdout + r.stderr
-    r = run_deployment(server, DEPLOYMENT, campaign_dir=str(root / "a"), sed=1)
-    assert r.returncode != 0
-    assert "parameters were specified but not found on the deployment: 'sed'" in r.stdout
-
-    # an invalid campaign folder: the run Failed with the validation report, nothing written
-    bad = server.wait(trigger(server, root / "bad"), timeout=120)
+    # at once: a parameter of the wrong type, one of the wrong name, an invalid campaign
+    # folder, and campaign A's first passage
+    wrong_type, wrong_name, bad_run, one_run = run_deployments(
+        server,
+        [
+            (DEPLOYMENT, {"campaign_dir": str(root / "a"), "seed": "abc"}),
+            (DEPLOYMENT, {"campaign_dir": str(root / "a"), "sed": 1}),
+            (DEPLOYMENT, {"campaign_dir": str(root / "bad"), **FAST}),
+            (DEPLOYMENT, {"campaign_dir": str(root / "a"), "passages": ["P1"], **FAST}),
+        ],
+    )
+    # refused with Prefect's message
+    assert wrong_type.returncode != 0
+    assert "Validation failed for field 'seed'" in wrong_type.stdout + wrong_type.stderr
+    assert "'abc' is not of type 'integer'" in wrong_type.stdout + wrong_type.stderr
+    assert wrong_name.returncode != 0
+    assert "parameters were specified but not found on the deployment: 'sed'" in (wrong_name.stdout)
+    # the invalid folder: the run Failed with the validation report, and nothing written
+    bad_id, one_id = run_id_of(bad_run.stdout), run_id_of(one_run.stdout)
+    bad = server.wait(bad_id, timeout=120)
     assert bad["state"]["type"] == "FAILED"
     assert "problem(s) in the campaign folder" in bad["state"]["message"]
     assert "span_m" in bad["state"]["message"] and "span_metres" in bad["state"]["message"]
-    assert store.tables() == []
-
-    # one passage first
-    one = server.wait(trigger(server, root / "a", passages=["P1"]), timeout=180)
+    one = server.wait(one_id, timeout=180)
     assert one["state"]["type"] == "COMPLETED", one["state"]
+    for t in (*TABLES, "accel", "laser", "qa", "runs"):
+        assert not [h for h in store.history(t) if h.get("ballast.flow_run_id") == bad_id], t
+    assert store.read("runs").column("campaign").to_pylist() == ["span-a"]
     assert counts(store, "span-a")["ledger"] == 1
     before = {t: store.version(t) for t in TABLES}
     snapshot = {t: store.read(t) for t in TABLES}
@@ -204,7 +214,8 @@ def test_killed_run_reruns_whole_alongside_a_second_campaign(session):
     session["procs"]["serve"] = start_serve(server, REPO, root / "serve.log", **session["env"])
     server.deployment_ready(DEPLOYMENT)
 
-    again, other = trigger(server, root / "b"), trigger(server, root / "c")
+    calls = [(DEPLOYMENT, {"campaign_dir": str(root / x), **FAST}) for x in ("b", "c")]
+    again, other = (run_id_of(r.stdout) for r in run_deployments(server, calls))
     runs = [server.wait(rid, timeout=300) for rid in (again, other)]
     assert [r["state"]["type"] for r in runs] == ["COMPLETED", "COMPLETED"]
     states = task_states(server, again)
