@@ -21,7 +21,7 @@ from flows import tasks
 from flows.common import campaign_task_runner, model_file, open_store
 from flows.stages import _run_id, passage_settings
 
-DEFAULT_CHUNK = 64
+DEFAULT_CHUNK = 200  # model runs per sweep task: docs/operations.md, "Overhead per task"
 
 
 def _chunked_map(func, rows: np.ndarray, chunk_size: int) -> np.ndarray:
