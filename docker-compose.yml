@@ -14,6 +14,8 @@ x-prefect-client: &prefect-client
 
 x-store: &store
   BALLAST_STORE: s3://${BALLAST_BUCKET:-ballast}/store
+  # task results (the content-hash caches) where the worker and the Dask workers all see them
+  PREFECT_LOCAL_STORAGE_PATH: /data/files/prefect-results
   BALLAST_CAMPAIGNS: /data/campaigns
   AWS_ENDPOINT_URL: http://minio:9000
   AWS_ACCESS_KEY_ID: ${MINIO_ROOT_USER:?set MINIO_ROOT_USER in .env}

@@ -26,7 +26,9 @@ class CampaignInvalid(Exception):
 
 
 def _key(name: str, parameters: dict[str, Any], *extra: Any) -> str:
-    return content_key(name, store_uri(parameters.get("store")), *extra)
+    from storage.delta import code_version
+
+    return content_key(name, code_version(), store_uri(parameters.get("store")), *extra)
 
 
 def _ingest_key(context, p: dict[str, Any]) -> str:
