@@ -82,8 +82,8 @@ def main() -> int:
     with prefect_test_harness():
         over = overhead_per_task(args.n)
     run = model_run_seconds()
-    worst = max(over.values())
-    chunk = int(np.ceil(worst / (0.05 * run)))
+    # the sweep submits its chunks, so the submitted overhead is the one that counts
+    chunk = int(np.ceil(over["submitted"] / (0.05 * run)))
     out = {
         "tasks": args.n,
         "overhead_s_per_task": over,
