@@ -119,27 +119,10 @@ def process_campaign(
         subs = _campaign_folders(folder)
         logger.info("%s: %d campaign folder(s) to process", folder, len(subs))
         out, failed = {}, []
+        from prefect.runtime import flow_run
+
         for sub in subs:
-            params = {
-                "campaign_dir": str(sub),
-                "store": store,
-                "model": model,
-                "strict_qa": strict_qa,
-                "oma_i": oma_i,
-                "oma_max_order": oma_max_order,
-                "oma_blocks": oma_blocks,
-                "oma_decimate": oma_decimate,
-                "beam_modes": beam_modes,
-                "seed": seed,
-                "identify": identify,
-                "richardson": richardson,
-                "de_maxiter": de_maxiter,
-                "de_popsize": de_popsize,
-                "n_refit": n_refit,
-                "sobol_n": sobol_n,
-                "chunk_size": chunk_size,
-                "passage_retries": passage_retries,
-            }
+            params = {**flow_run.parameters, "campaign_dir": str(sub)}
             state = process_campaign(**params, return_state=True)
             if state.is_failed():
                 failed.append(f"{sub.name}: {state.message}")

@@ -7,7 +7,7 @@ and nothing written; a campaign processed one passage first and then whole, the 
 doing only what was missing (the finished tasks come back Cached); time travel to the version
 before it; a re-run committing nothing. The slow test adds a run killed mid-way (the serving
 process and its flow run, SIGKILL) and re-run together with a second campaign: both land whole
-with no duplicates.
+with no duplicates; and the scheduled deployment's watched folder processed as sub-runs.
 """
 
 import shutil
@@ -226,3 +226,18 @@ def test_killed_run_reruns_whole_alongside_a_second_campaign(session):
     ]
     check_campaign(store, "span-b", 2, again)
     check_campaign(store, "span-c", 1, other)
+
+    # the scheduled deployment's watched folder: every campaign in it, here all known already
+    for x in ("a", "c"):
+        shutil.copytree(root / x, root / "watched" / x)
+    now = {t: store.version(t) for t in TABLES}
+    r = run_deployment(server, "process-campaign/watch", **FAST)
+    assert r.returncode == 0, r.stdout + r.stderr
+    watch_id = run_id_of(r.stdout)
+    watched = server.wait(watch_id, timeout=180)
+    assert watched["state"]["type"] == "COMPLETED", watched["state"]
+    subs = server.api(
+        "POST", "/flow_runs/filter", {"flow_runs": {"parent_flow_run_id": {"any_": [watch_id]}}}
+    )
+    assert sorted(f["state"]["type"] for f in subs) == ["COMPLETED", "COMPLETED"]  # one each
+    assert {t: store.version(t) for t in TABLES} == now  # nothing new to commit
