@@ -103,7 +103,7 @@ def beam(
 
     s = open_store(store, run_id, campaign=campaign)
     latest, bending = identified_bending(s, campaign, modes)
-    update, macs = update_beam_from_modes(campaign_manifest(s, campaign), bending)
+    update, macs = update_beam_from_modes(campaign_manifest(s, campaign), bending, campaign)
     write_beam_update(s, campaign, update, macs, latest, run_id)
     return {"input_hash": latest, "EI_Nm2": update.EI_Nm2, "modes_used": update.modes_used}
 

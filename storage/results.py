@@ -126,13 +126,19 @@ def identified_bending(
     return latest, bending
 
 
-def update_beam_from_modes(manifest, bending: list[dict]):
+class ModeMismatch(ValueError):
+    """An identified bending mode whose shape is not the beam mode of its order."""
+
+
+def update_beam_from_modes(manifest, bending: list[dict], campaign: str = ""):
     """Beam updating from identified bending ``modes`` rows; returns ``(update, macs)``.
 
-    ``macs`` are the MACs of the identified shapes against the sine shapes.
+    ``macs`` are the MACs of the identified shapes against the sine shapes. Raises
+    :class:`ModeMismatch` naming the modes whose shape is not that beam mode (a short ambient
+    record can miss a mode and number the next in its place).
     """
     from pipeline.physics.assembly import Beam
-    from pipeline.updating.beam import beam_mac, update_beam
+    from pipeline.updating.beam import beam_mac, mismatched_shapes, update_beam
 
     b = manifest.bridge
     track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
@@ -157,6 +163,13 @@ def update_beam_from_modes(manifest, bending: list[dict]):
                 m["order"],
                 b.span_m,
             )
+        )
+    bad = mismatched_shapes([m["order"] for m in bending], [m["f_Hz"] for m in bending], macs)
+    if bad:
+        raise ModeMismatch(
+            f"campaign {campaign!r}: " + "; ".join(bad) + ": its shape is not that beam "
+            "mode (the ambient record may have missed a mode); choose the modes with --modes "
+            "(flows: beam_modes)"
         )
     return update, macs
 

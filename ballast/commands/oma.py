@@ -10,6 +10,7 @@ from pipeline.oma.ssi import OMAError
 from storage.delta import Store
 from storage.raw import NotInStore, campaign_manifest
 from storage.results import (
+    ModeMismatch,
     identified_bending,
     oma_input,
     update_beam_from_modes,
@@ -75,9 +76,9 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
     try:
         manifest = campaign_manifest(store, args.campaign)
         latest, bending = identified_bending(store, args.campaign, args.modes)
-    except NotInStore as exc:
+        update, macs = update_beam_from_modes(manifest, bending, args.campaign)
+    except (NotInStore, ModeMismatch) as exc:
         raise InputError(str(exc)) from None
-    update, macs = update_beam_from_modes(manifest, bending)
     write_beam_update(store, args.campaign, update, macs, latest, None)
     from pipeline.report.figures import plot_objective
 
