@@ -51,6 +51,7 @@ def spec(cid: str, passages: tuple[PassageSpec, ...]) -> SynthSpec:
 
 
 def write_campaigns(root: Path) -> dict:
+    """Campaign A (two passages) and an invalid copy of it; returns A's truth."""
     a = spec(
         "span-a",
         (
@@ -58,6 +59,15 @@ def write_campaigns(root: Path) -> dict:
             PassageSpec("P2", 200.0, fmt="csv", lead_s=1.0, tail_s=1.0),
         ),
     )
+    truth = write_synthetic_campaign(root / "a", root / "truth-a.json", a, seed=1)
+    shutil.copytree(root / "a", root / "bad")
+    manifest = (root / "bad" / "campaign.toml").read_text()
+    (root / "bad" / "campaign.toml").write_text(manifest.replace("span_m = ", "span_metres = "))
+    return truth
+
+
+def write_more_campaigns(root: Path) -> None:
+    """Campaign B (a second, longer passage: a window to kill the run in) and C (one)."""
     b = spec(
         "span-b",
         (
@@ -66,13 +76,8 @@ def write_campaigns(root: Path) -> dict:
         ),
     )
     c = spec("span-c", (PassageSpec("P1", 180.0, lead_s=1.0, tail_s=1.0),))
-    truth = write_synthetic_campaign(root / "a", root / "truth-a.json", a, seed=1)
     write_synthetic_campaign(root / "b", root / "truth-b.json", b, seed=2)
     write_synthetic_campaign(root / "c", root / "truth-c.json", c, seed=3)
-    shutil.copytree(root / "c", root / "bad")
-    manifest = (root / "bad" / "campaign.toml").read_text()
-    (root / "bad" / "campaign.toml").write_text(manifest.replace("span_m = ", "span_metres = "))
-    return truth
 
 
 @pytest.fixture(scope="module")
@@ -195,6 +200,7 @@ def test_process_campaign_through_a_real_prefect_server(session):
 def test_killed_run_reruns_whole_alongside_a_second_campaign(session):
     root, server = session["root"], session["server"]
     store = Store(root / "store")
+    write_more_campaigns(root)
     first = trigger(server, root / "b")
     deadline = time.time() + 240
     while time.time() < deadline:
