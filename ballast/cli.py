@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import calibrate, demo, ingest, oma, physics, sensitivity
+from ballast.commands import calibrate, demo, ingest, oma, physics, report, sensitivity
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.add_parsers(sub)
     sensitivity.add_parsers(sub)
     physics.add_parsers(sub)
+    report.add_parsers(sub)
     return parser
 
 

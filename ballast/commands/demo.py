@@ -1,106 +1,285 @@
-"""``ballast demo``: what the pipeline can do today, on the paper's case.
+"""``ballast demo [--out DIR]``: the whole pipeline on the embedded synthetic campaign.
 
-The full demo (an embedded synthetic campaign through ingest, identification, updating,
-diagnosis and calibration) follows the stages as they are built; today it runs the physics
-core: the TTBI model of the seed paper, its checks against closed forms, and the velocity
-study.
+Generates the campaign (pipeline/synth/demo.py: an ambient record and three passages with
+hidden effects), ingests it, identifies the modes, updates the beam, and for each passage runs
+the loop from the base model (diagnose, add the verdict's effect, calibrate, until ``none`` or
+``unexplained``), then the Sobol study of each final version and the report.  Everything goes to
+``DIR``: the campaign folder and its truth, the store, the model versions and ``report.html``.
+Re-running on the same folder reuses the campaign and writes nothing new to the store.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from functools import partial
 from pathlib import Path
 
-import numpy as np
+from ballast.commands.calibrate import write_calibration
+from ballast.commands.diagnose import diagnosis_figure, write_diagnosis
+from ballast.commands.ingest import ingest_folder
+from ballast.commands.oma import oma_stage, update_beam_stage
+from ballast.commands.passages import PassageJob
+from ballast.commands.report import write_report
+from ballast.commands.sensitivity import sensitivity_stage
+from ballast.output import InputError, emit_json, progress_bar
+from pipeline.diagnosis.loop import Round, diagnose_until_done
+from pipeline.synth.campaign import write_synthetic_campaign
+from pipeline.synth.demo import BASE_MODEL_TOML, DEMO_CAMPAIGN, demo_spec, hidden_effects
+from storage.delta import Store
 
-from ballast.output import emit_json, progress_bar
-from pipeline.physics import paper
-from pipeline.physics.assembly import natural_frequencies
-from pipeline.physics.closed_forms import beam_frequency_hz
-from pipeline.physics.model import Model
-from pipeline.physics.trains import clearing_time_s
-from pipeline.physics.velocity import velocity_study
-from pipeline.report.figures import plot_deflections, plot_velocity_study
+
+def _write_atomic(path: Path, text: str) -> None:
+    if path.is_file() and path.read_text() == text:
+        return
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _campaign(out: Path, spec, seed: int) -> tuple[Path, dict]:
+    """The campaign folder and truth under ``out`` (made once; reused when already there)."""
+    folder, truth_path = out / "campaign", out / "truth.json"
+    if folder.is_dir() and truth_path.is_file():
+        truth = json.loads(truth_path.read_text())
+        if (
+            set(truth["passages"]) == {p.id for p in spec.passages}
+            and truth.get("ambient_minutes", spec.ambient_minutes) == spec.ambient_minutes
+        ):
+            return folder, truth
+        raise InputError(
+            f"{out} holds a demo campaign made with other settings; give another --out"
+        )
+    tmp = out / ".campaign.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    truth = write_synthetic_campaign(tmp, out / ".truth.tmp.json", spec, seed=seed)
+    truth["ambient_minutes"] = spec.ambient_minutes
+    (out / ".truth.tmp.json").write_text(json.dumps(truth, indent=1))
+    tmp.replace(folder)
+    (out / ".truth.tmp.json").replace(truth_path)
+    return folder, truth
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the worker processes)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def _passage_loop(version, case, record, *, models: Path, seed: int) -> list[Round]:
+    """One passage's loop from the base model (in a worker process)."""
+    return diagnose_until_done(
+        version,
+        case,
+        record,
+        child_path=partial(_child_path, models),
+        seed=seed,
+        time_varying=False,
+    )
+
+
+def _child_path(models: Path, parent, effect: str) -> Path:
+    return models / f"{parent.name}+{effect}.toml"
+
+
+def run_demo(
+    out: Path,
+    *,
+    ambient_minutes: float = 20.0,
+    passages: list[str] | None = None,
+    sobol_n: int = 32,
+    velocity_step_kmh: float = 10.0,
+    seed: int = 0,
+    workers: int | None = None,
+) -> dict:
+    """Run the demo into ``out``; returns the summary (the ``--json`` object)."""
+    t0 = time.perf_counter()
+    cpu_last = [_cpu()]
+    try:
+        spec = demo_spec(ambient_minutes=ambient_minutes, passages=passages)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    out.mkdir(parents=True, exist_ok=True)
+    folder, truth = _campaign(out, spec, seed)
+    store = Store(out / "store")
+    models = out / "models"
+    models.mkdir(exist_ok=True)
+    base_path = models / "base.toml"
+    _write_atomic(base_path, BASE_MODEL_TOML)
+    timings: dict[str, float] = {}
+
+    cpu_s: dict[str, float] = {}
+
+    def lap(name: str, start: float) -> float:
+        now = time.perf_counter()
+        timings[name] = now - start
+        cpu_s[name] = _cpu() - cpu_last[0]
+        cpu_last[0] += cpu_s[name]
+        return now
+
+    t = lap("generate", t0)
+    ingest, _, _ = ingest_folder(store, folder)
+    t = lap("ingest", t)
+    oma = oma_stage(store, DEMO_CAMPAIGN)
+    beam = update_beam_stage(store, DEMO_CAMPAIGN)
+    t = lap("oma+update", t)
+    jobs = [PassageJob(store, DEMO_CAMPAIGN, p.id, base_path) for p in spec.passages]
+    loop = partial(_passage_loop, models=models, seed=seed)
+    with (
+        progress_bar(len(jobs), "passages: diagnose, add, calibrate") as bar,
+        ProcessPoolExecutor(max_workers=min(len(jobs), workers or os.cpu_count() or 1)) as pool,
+    ):
+        futures = [pool.submit(loop, j.version, j.model.case, j.record) for j in jobs]
+        for f in as_completed(futures):
+            f.result()
+            bar.update(1)
+        all_rounds = [f.result() for f in futures]
+    t = lap("passages", t)
+    rows = []
+    with progress_bar(len(jobs), "store, figures, Sobol") as bar:
+        for p, job, rounds in zip(spec.passages, jobs, all_rounds, strict=True):
+            steps = []
+            for r in rounds:
+                path = Path(r.version.spec.path)
+                if r.text is not None:
+                    _write_atomic(path, r.text)
+                step_job = job if r.text is None else PassageJob(store, DEMO_CAMPAIGN, p.id, path)
+                cal = write_calibration(step_job, r.calibration)
+                write_diagnosis(step_job, r.diagnosis)
+                figure = diagnosis_figure(step_job, r.diagnosis, r.calibration.simulated_m)
+                steps.append(
+                    {
+                        "model": str(path),
+                        "model_version": r.version.version_id,
+                        "model_name": r.version.name,
+                        "effects": [c.name for c in r.model.effects],
+                        "error": r.calibration.error,
+                        "noise_floor": r.calibration.noise_floor,
+                        "correlation": r.calibration.correlation,
+                        "verdict": r.diagnosis.verdict,
+                        "reason": r.diagnosis.reason,
+                        "params": cal["params"],
+                        "figure": str(figure),
+                    }
+                )
+            final = PassageJob(store, DEMO_CAMPAIGN, p.id, Path(rounds[-1].version.spec.path))
+            sobol = sensitivity_stage(final, n=sobol_n, seed=seed, workers=workers)
+            rows.append(
+                {
+                    "passage": p.id,
+                    "train": p.train,
+                    "weights_known": job.model.case.train.weights_known,
+                    "speed_kmh": p.speed_kmh,
+                    "steps": steps,
+                    "effects_found": [s["verdict"] for s in steps[:-1]],
+                    "final_verdict": steps[-1]["verdict"],
+                    "hidden_effects": hidden_effects(p),
+                    "sobol": sobol["outputs"],
+                }
+            )
+            bar.update(1)
+    t = lap("store+sobol", t)
+    report = write_report(
+        store, DEMO_CAMPAIGN, out / "report.html", velocity_step_kmh=velocity_step_kmh
+    )
+    lap("report", t)
+    truth_modes = {(m["kind"], m["order"]): m["f_Hz"] for m in truth.get("modes", [])}
+    return {
+        "campaign": DEMO_CAMPAIGN,
+        "out": str(out),
+        "store": str(store.root),
+        "report": str(report),
+        "files": len(ingest["files"]),
+        "qa_warnings": sum(q["severity"] != "info" for q in ingest["qa"]),
+        "modes": [
+            {**m, "f_true_Hz": truth_modes.get((m["kind"], m["order"]))} for m in oma["modes"]
+        ],
+        "EI_Nm2": beam["EI_Nm2"],
+        "EI_std_Nm2": beam["EI_std_Nm2"],
+        "EI_true_Nm2": truth["structure"]["EI"],
+        "modes_used": beam["modes_used"],
+        "passages": rows,
+        "timings_s": timings,
+        "cpu_s": cpu_s,
+        "elapsed_s": time.perf_counter() - t0,
+    }
+
+
+def _print(s: dict) -> None:
+    print(f"ballast demo: synthetic campaign {s['campaign']} in {s['out']}")
+    print(f"  ingest: {s['files']} files, {s['qa_warnings']} QA warning(s)")
+    print("  modes (SSI-COV), with the synthetic truth a field campaign would not have:")
+    for m in s["modes"]:
+        truth = (
+            f"truth {m['f_true_Hz']:.4f} Hz ({100 * (m['f_Hz'] / m['f_true_Hz'] - 1):+.2f} %)"
+            if m["f_true_Hz"]
+            else ""
+        )
+        print(
+            f"    {m['kind']:<8} {m['order']}  {m['f_Hz']:8.4f} +- {m['f_std_Hz']:.4f} Hz  "
+            f"zeta {100 * m['zeta']:.2f} %   {truth}"
+        )
+    rel = 100 * (s["EI_Nm2"] / s["EI_true_Nm2"] - 1)
+    print(
+        f"  beam: EI = {s['EI_Nm2']:.5e} +- {s['EI_std_Nm2']:.1e} N m^2 from bending modes "
+        f"{s['modes_used']} (truth {s['EI_true_Nm2']:.5e}, {rel:+.2f} %)"
+    )
+    for p in s["passages"]:
+        weights = "known weights" if p["weights_known"] else "unknown weights"
+        print(f"  passage {p['passage']} ({p['train']}, {weights}, {p['speed_kmh']:g} km/h):")
+        for st in p["steps"]:
+            print(
+                f"    {st['model_version']}  {st['model_name']:<34} error {st['error']:.5f} = "
+                f"{st['error'] / st['noise_floor']:5.2f} x noise floor  -> {st['verdict']}"
+            )
+        found = ", ".join(p["effects_found"]) or "nothing"
+        print(f"    found: {found}   (hidden: {', '.join(p['hidden_effects'])})")
+    print(f"  report: {s['report']}")
+    print(f"  store:  {s['store']}  (e.g. ballast ledger {s['campaign']} --store {s['store']})")
+    print(
+        f"  time:   {s['elapsed_s']:.0f} s ({sum(s['cpu_s'].values()):.0f} s of CPU); "
+        "the time-stepping effects are left out of the demo's candidates"
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Run the demo and write its figures to ``--out``."""
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    case = paper.paper_case()
-    base_label = "base (rigid layer, undamped)"
-    models = {
-        base_label: Model(case),
-        "base + bridge_damping (2 %)": Model(case, ["bridge_damping"]),
-        "base + ballast_coupling (Eq. 26)": Model(case, ["ballast_coupling"]),
-    }
-    f1_fd = float(natural_frequencies(Model(paper.paper_case()).system(), 1)[0])
-    f1_cf = float(
-        beam_frequency_hz(
-            1, case.span_m, case.EI_Nm2 + case.track.EI_Nm2, case.mass_kg_m + case.track.mass_kg_m
-        )
+    """Run the demo and print its summary."""
+    summary = run_demo(
+        Path(args.out),
+        ambient_minutes=args.ambient_minutes,
+        passages=args.passages,
+        sobol_n=args.sobol_n,
+        velocity_step_kmh=args.velocity_step,
+        workers=args.workers,
     )
-    t_end = clearing_time_s(case.train.lumped(), case.speed_m_s, case.span_m) + 1.0
-    t = np.arange(-0.5, t_end, 1e-3)
-    curves, rows = {}, []
-    for label, model in models.items():
-        t0 = time.perf_counter()
-        w = model.simulate(t)[0]
-        ms = 1e3 * (time.perf_counter() - t0)
-        curves[label] = w
-        rows.append({"model": label, "peak_mm": float(-w.min() * 1e3), "ms": ms})
-    fig1 = plot_deflections(
-        t,
-        curves,
-        out / "passage_paper_case.png",
-        title=f"Paper's case, 110 km/h, midspan (h = {models[base_label].grid.h:.4f} m)",
-    )
-    speeds = np.arange(10.0, 1500.0 + 1e-9, 10.0)
-    zetas = (0.0, 0.02, 0.1, 0.5)
-    with progress_bar(len(speeds) * len(zetas), "velocity study") as bar:
-        study = velocity_study(
-            models[base_label],
-            zetas=zetas,
-            speeds_kmh=speeds,
-            progress=lambda d, n: bar.update(1),
-        )
-    fig2 = plot_velocity_study(study, out / "velocity_study.png", mark_speed_kmh=110.0)
-    summary = {
-        "f1_fd_Hz": f1_fd,
-        "f1_closed_form_Hz": f1_cf,
-        "passage": rows,
-        "velocity_study": [
-            {
-                "zeta": c.zeta,
-                "max_daf": float(c.daf.max()),
-                "at_kmh": float(c.speed_kmh[int(np.argmax(c.daf))]),
-            }
-            for c in study.curves
-        ],
-        "figures": [str(fig1), str(fig2)],
-    }
     if args.json:
         emit_json(summary)
-        return 0
-    print("ballast demo: the seed paper's bridge and train (Table 3) at 110 km/h")
-    print(f"  f1: {f1_fd:.4f} Hz on the FD grid, {f1_cf:.4f} Hz closed form (track mass included)")
-    for r in rows:
-        print(f"  {r['model']:<34} midspan peak {r['peak_mm']:.4f} mm   ({r['ms']:.0f} ms)")
-    print("  velocity study (max DAF and where):")
-    for v in summary["velocity_study"]:
-        print(f"    zeta {v['zeta']:<4g} {v['max_daf']:6.3f} at {v['at_kmh']:.0f} km/h")
-    print("  the ballast layer with the paper's light rail barely changes the bridge's peak:")
-    print("  see docs/physics.md for why the paper's damping claim is not reproduced.")
-    print(f"figures: {fig1}\n         {fig2}")
+    else:
+        _print(summary)
     return 0
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Register ``ballast demo``."""
-    p = sub.add_parser("demo", help="run the pipeline on the embedded case")
+    p = sub.add_parser("demo", help="the whole pipeline on the embedded synthetic campaign")
     p.add_argument(
-        "--out", default="ballast-demo", help="folder for the figures (default ./ballast-demo)"
+        "--out", default="ballast-demo", help="folder for everything (default ./ballast-demo)"
     )
+    p.add_argument(
+        "--ambient-minutes",
+        type=float,
+        default=20.0,
+        help="length of the ambient record (default 20)",
+    )
+    p.add_argument("--passages", nargs="+", help="passages to run (default P1 P2 P3)")
+    p.add_argument("--sobol-n", type=int, default=32, help="Saltelli base sample (default 32)")
+    p.add_argument(
+        "--velocity-step", type=float, default=10.0, help="velocity study step, km/h (default 10)"
+    )
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_demo)

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from pathlib import Path
 
 import pyarrow as pa
@@ -15,12 +14,11 @@ from ballast.commands.calibrate import write_calibration
 from ballast.commands.passages import PassageJob, latest_calibration_params
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.calibration.fit import calibrate, evaluate
-from pipeline.diagnosis import diagnose
-from pipeline.physics.effects import EffectError, get_effect
+from pipeline.diagnosis import Diagnosis, diagnose
+from pipeline.diagnosis.loop import add_effect
 from pipeline.physics.model_file import load_model_version
 from pipeline.report.figures import plot_diagnosis, plot_ledger
 from pipeline.signal.passage import PassageError
-from schemas.model_spec import ModelFileError
 from schemas.tables import RESULTS
 from storage.delta import Store
 from storage.raw import NotInStore
@@ -36,6 +34,35 @@ def _stored_calibration(job: PassageJob):
     fitted = [k for k, v in params.items() if v.get("fitted", v.get("std") is not None)]
     std = {k: v["std"] for k, v in params.items() if v.get("std") is not None}
     return evaluate(job.model, job.record, values, fitted, std)
+
+
+def write_diagnosis(job: PassageJob, d: Diagnosis) -> dict:
+    """Write one ``diagnoses`` row; returns the diagnosis as JSON (``Diagnosis.as_json``)."""
+    body = d.as_json()
+    row = {
+        **job.provenance(),
+        "error": d.error,
+        "correlation": d.correlation,
+        "noise_floor": d.noise_floor,
+        "verdict": d.verdict,
+        "report": json.dumps(body, default=float),
+    }
+    job.store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
+    return body
+
+
+def diagnosis_figure(job: PassageJob, d: Diagnosis, simulated_m) -> Path:
+    """The diagnosis figure of a passage and version (measured, model, residual, windows)."""
+    return plot_diagnosis(
+        d,
+        job.record,
+        simulated_m,
+        job.figure_path("diagnosis"),
+        title=(
+            f"{job.campaign} {job.passage.id}, model {job.version.name}: error "
+            f"{d.error:.4g} ({d.error / d.noise_floor:.2f} x noise floor); verdict {d.verdict}"
+        ),
+    )
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
@@ -54,33 +81,14 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         d = diagnose(job.model, job.record, cal)
     except (NotInStore, PassageError) as exc:
         raise InputError(str(exc)) from None
-    figure = plot_diagnosis(
-        d,
-        job.record,
-        cal.simulated_m,
-        job.figure_path("diagnosis"),
-        title=(
-            f"{job.campaign} {job.passage.id}, model {job.version.name}: error "
-            f"{d.error:.4g} ({d.error / d.noise_floor:.2f} x noise floor); verdict {d.verdict}"
-        ),
-    )
-    body = d.as_json()
+    figure = diagnosis_figure(job, d, cal.simulated_m)
     out = {
         "passage": job.passage.id,
         "model_version": job.version.version_id,
-        **body,
+        **write_diagnosis(job, d),
         "notes": notes + cal.notes + d.notes,
         "figure": str(figure),
     }
-    row = {
-        **job.provenance(),
-        "error": d.error,
-        "correlation": d.correlation,
-        "noise_floor": d.noise_floor,
-        "verdict": d.verdict,
-        "report": json.dumps(body, default=float),
-    }
-    store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
     if args.json:
         emit_json(out)
         return 0
@@ -105,82 +113,27 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float | int):
-        return repr(float(v)) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def _entry(e) -> str:
-    parts = [f"value = {_toml_value(e.value)}", f"fit = {_toml_value(e.fit)}"]
-    parts.append(f"bounds = {_toml_value(list(e.bounds))}")
-    return "{ " + ", ".join(parts) + " }"
-
-
 def cmd_model_add(args: argparse.Namespace) -> int:
     """Write the next model version: the parent's effects plus ``effect``, its parameters
     set to be fitted."""
     parent = load_model_version(args.model)
-    try:
-        cls = get_effect(args.effect)
-    except EffectError as exc:
-        raise ModelFileError(f"{args.model}: cannot add {args.effect!r}: {exc}") from None
-    if any(c.name == cls.name for c, _ in parent.effects):
-        raise ModelFileError(f"{args.model}: the model already has {cls.name!r}")
-    spec = parent.spec
-    out = args.out or args.model.with_name(f"{args.model.stem}+{cls.name}.toml")
-    out = Path(out)
-    rel = os.path.relpath(args.model.parent.resolve(), out.parent.resolve())
-    lines = [
-        f"name = {_toml_value((spec.name or args.model.stem) + '+' + cls.name)}",
-        f"parent = {_toml_value(parent.version_id)}",
-    ]
-    if spec.dx_m is not None:
-        lines.append(f"dx_m = {_toml_value(spec.dx_m)}")
-    if spec.plugins:
-        lines.append(f"plugins = {_toml_value([str(Path(rel) / p) for p in spec.plugins])}")
-    if spec.base:
-        lines.append("[base]")
-        for k, e in spec.base.items():
-            fields = {"value": e.value, "fit": e.fit, "bounds": e.bounds}
-            kept = ", ".join(
-                f"{n} = {_toml_value(list(x) if n == 'bounds' else x)}"
-                for n, x in fields.items()
-                if x is not None
-            )
-            lines.append(f"{k} = {{ {kept} }}")
-    for c, settings in parent.effects:
-        lines.append(f"[effects.{c.name}]")
-        lines.extend(f"{k} = {_entry(s)}" for k, s in settings.items())
-    lines.append(f"[effects.{cls.name}]")
-    for p in cls.params:
-        lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
+    out = Path(args.out or args.model.with_name(f"{args.model.stem}+{args.effect}.toml"))
+    child, text = add_effect(parent, args.effect, out)
     tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    try:
-        child = load_model_version(tmp)
-    except ModelFileError:
-        tmp.unlink()
-        raise
+    tmp.write_text(text)
     tmp.replace(out)
     result = {
         "model": str(out),
-        "model_version": load_model_version(out).version_id,
+        "model_version": child.version_id,
         "parent": parent.version_id,
-        "added": cls.name,
+        "added": child.effects[-1][0].name,
         "name": child.name,
     }
     if args.json:
         emit_json(result)
     else:
         print(
-            f"{out}: model {result['model_version']} = {parent.version_id} + {cls.name} "
+            f"{out}: model {result['model_version']} = {parent.version_id} + {result['added']} "
             f"(its parameters fitted); next: ballast calibrate ... --model {out}"
         )
     return 0

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ballast.output import InputError, add_store_argument, emit_json, progress_bar
-from pipeline.ingest.campaign import read_campaign
+from pipeline.ingest.campaign import Campaign, read_campaign
 from pipeline.ingest.records import IngestError
 from schemas.campaign import ManifestError
 from storage.delta import Store
@@ -16,12 +16,14 @@ from storage.raw import write_campaign
 SEVERITY_MARK = {"info": " ", "warning": "!", "error": "x"}
 
 
-def cmd_ingest(args: argparse.Namespace) -> int:
-    """Read a campaign folder, check it, and write the raw layer and the QA report."""
-    folder = Path(args.campaign_dir)
+def ingest_folder(store: Store, folder: Path) -> tuple[dict, Campaign, bool]:
+    """Read a campaign folder, check it, and write the raw layer and the QA report.
+
+    Returns the ``ballast ingest --json`` object, the campaign read, and whether anything new
+    was written.
+    """
     if not folder.is_dir():
         raise InputError(f"{folder}: not a folder")
-    store = Store(args.store)
     n_files = (
         sum(1 for p in (folder / "accel").rglob("*") if p.is_file())
         if (folder / "accel").is_dir()
@@ -52,6 +54,14 @@ def cmd_ingest(args: argparse.Namespace) -> int:
         "changed_files": changed,
         "input_hash": campaign.input_hash,
     }
+    return out, campaign, any(outcome.written.values()) or wrote_archive
+
+
+def cmd_ingest(args: argparse.Namespace) -> int:
+    """Read a campaign folder, check it, and write the raw layer and the QA report."""
+    store = Store(args.store)
+    out, campaign, wrote = ingest_folder(store, Path(args.campaign_dir))
+    changed, archive = out["changed_files"], out["archive"]
     if args.json:
         emit_json(out)
         return 0
@@ -64,7 +74,7 @@ def cmd_ingest(args: argparse.Namespace) -> int:
     print("QA:")
     for q in campaign.findings:
         print(f"  {SEVERITY_MARK[q.severity]} {q.stream}: {q.check}: {q.message}")
-    if not any(outcome.written.values()) and not wrote_archive:
+    if not wrote:
         print("nothing new: these inputs are already in the store")
     elif changed:
         print(

@@ -7,6 +7,7 @@ import hashlib
 import json
 import uuid
 from datetime import UTC, datetime
+from types import SimpleNamespace
 
 import numpy as np
 import pyarrow as pa
@@ -39,24 +40,32 @@ def _settings_hash(ingest_hash: str, settings: dict) -> str:
     return hashlib.sha256((ingest_hash + json.dumps(settings, sort_keys=True)).encode()).hexdigest()
 
 
-def cmd_oma(args: argparse.Namespace) -> int:
-    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
-    store = Store(args.store)
+def oma_stage(
+    store: Store,
+    campaign: str,
+    *,
+    i: int = 7,
+    order: int = 20,
+    blocks: int = 70,
+    decimate: int | None = None,
+) -> dict:
+    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes`` and
+    the stabilization figure; returns the ``ballast oma --json`` object."""
     try:
-        manifest = campaign_manifest(store, args.campaign)
-        ingest = latest_ingest(store, args.campaign)
+        manifest = campaign_manifest(store, campaign)
+        ingest = latest_ingest(store, campaign)
         sensors = [a for a in manifest.accelerometers if a.direction == "z"]
-        y, fs, delays = accel_records(store, args.campaign, [a.id for a in sensors])
+        y, fs, delays = accel_records(store, campaign, [a.id for a in sensors])
         result = identify_modes(
             y,
             fs,
             [a.id for a in sensors],
             np.array([a.y_m for a in sensors]),
             delays,
-            i=args.i,
-            max_order=args.order,
-            n_blocks=args.blocks,
-            decimate=args.decimate,
+            i=i,
+            max_order=order,
+            n_blocks=blocks,
+            decimate=decimate,
         )
     except (NotInStore, OMAError, ValueError) as exc:
         raise InputError(str(exc)) from None
@@ -69,7 +78,7 @@ def cmd_oma(args: argparse.Namespace) -> int:
             "poles",
             result.pole_rows(),
             run_id=run_id,
-            campaign=args.campaign,
+            campaign=campaign,
             input_hash=input_hash,
         ),
     )
@@ -92,31 +101,44 @@ def cmd_oma(args: argparse.Namespace) -> int:
                 for k, m in enumerate(modes)
             ],
             run_id=run_id,
-            campaign=args.campaign,
+            campaign=campaign,
             input_hash=input_hash,
         ),
     )
-    figures = store.root / "figures" / args.campaign
+    figures = store.root / "figures" / campaign
     figures.mkdir(parents=True, exist_ok=True)
     from pipeline.report.figures import plot_stabilization
 
     fig = plot_stabilization(result, y, fs, figures / "stabilization.png")
+    return {
+        "campaign": campaign,
+        "modes": modes,
+        "settings": result.settings,
+        "mac_matrix": result.mac_matrix(),
+        "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
+        "figure": str(fig),
+        "fs_Hz": fs,
+    }
+
+
+def cmd_oma(args: argparse.Namespace) -> int:
+    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
+    out = oma_stage(
+        Store(args.store),
+        args.campaign,
+        i=args.i,
+        order=args.order,
+        blocks=args.blocks,
+        decimate=args.decimate,
+    )
     if args.json:
-        emit_json(
-            {
-                "campaign": args.campaign,
-                "modes": modes,
-                "settings": result.settings,
-                "mac_matrix": result.mac_matrix(),
-                "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
-                "figure": str(fig),
-            }
-        )
+        emit_json({k: v for k, v in out.items() if k != "fs_Hz"})
         return 0
+    modes, settings, fs, fig = out["modes"], out["settings"], out["fs_Hz"], out["figure"]
     print(
         f"campaign {args.campaign}: {len(modes)} modes "
-        f"(SSI-COV i={result.settings['i']}, n<={result.settings['max_order']}, "
-        f"n_b={result.settings['n_blocks']}, at {fs / result.settings['decimate']:g} Hz)"
+        f"(SSI-COV i={settings['i']}, n<={settings['max_order']}, "
+        f"n_b={settings['n_blocks']}, at {fs / settings['decimate']:g} Hz)"
     )
     for m in modes:
         print(
@@ -127,28 +149,25 @@ def cmd_oma(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_update_beam(args: argparse.Namespace) -> int:
-    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``."""
-    store = Store(args.store)
+def update_beam_stage(store: Store, campaign: str, modes: list[int] | None = None) -> dict:
+    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``
+    and the objective figure; returns the ``ballast update-beam --json`` object."""
     try:
-        manifest = campaign_manifest(store, args.campaign)
+        manifest = campaign_manifest(store, campaign)
     except NotInStore as exc:
         raise InputError(str(exc)) from None
-    modes = store.read("modes").to_pylist()
-    mine = [m for m in modes if m["campaign"] == args.campaign]
+    mine = [m for m in store.read("modes").to_pylist() if m["campaign"] == campaign]
     if not mine:
-        raise InputError(
-            f"campaign {args.campaign!r} has no identified modes; run ballast oma first"
-        )
+        raise InputError(f"campaign {campaign!r} has no identified modes; run ballast oma first")
     latest = max(mine, key=lambda m: m["created_at"])["input_hash"]
     bending = sorted(
         (m for m in mine if m["input_hash"] == latest and m["kind"] == "bending"),
         key=lambda m: m["order"],
     )
-    if args.modes:
-        bending = [m for m in bending if m["order"] in args.modes]
+    if modes:
+        bending = [m for m in bending if m["order"] in modes]
     if not bending:
-        raise InputError(f"campaign {args.campaign!r}: no bending mode to update the beam with")
+        raise InputError(f"campaign {campaign!r}: no bending mode to update the beam with")
     b = manifest.bridge
     track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
     stds = [m["f_std_Hz"] for m in bending]
@@ -188,17 +207,17 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
                 }
             ],
             run_id=run_id,
-            campaign=args.campaign,
+            campaign=campaign,
             input_hash=latest,
         ),
     )
     from pipeline.report.figures import plot_objective
 
-    figures = store.root / "figures" / args.campaign
+    figures = store.root / "figures" / campaign
     figures.mkdir(parents=True, exist_ok=True)
     fig = plot_objective(update, figures / "objective.png")
     out = {
-        "campaign": args.campaign,
+        "campaign": campaign,
         "EI_Nm2": update.EI_Nm2,
         "EI_std_Nm2": update.EI_std_Nm2,
         "f_theo_Hz": update.f_theo_Hz,
@@ -208,9 +227,16 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
         "h_m": update.h_m,
         "figure": str(fig),
     }
+    return out
+
+
+def cmd_update_beam(args: argparse.Namespace) -> int:
+    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``."""
+    out = update_beam_stage(Store(args.store), args.campaign, args.modes)
     if args.json:
         emit_json(out)
         return 0
+    update, macs, fig = SimpleNamespace(**out), out["mac"], out["figure"]
     print(
         f"campaign {args.campaign}: EI = {update.EI_Nm2:.5e} +- {update.EI_std_Nm2:.2e} N m^2 "
         f"from bending mode(s) {update.modes_used} (grid h = {update.h_m:.4f} m)"

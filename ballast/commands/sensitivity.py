@@ -29,27 +29,56 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     store = Store(args.store)
     try:
         job = PassageJob(store, args.campaign, args.passage, args.model)
-        values = job.latest_calibration()
-        fixed = dict(values or {})
-        if values is None:
-            fixed["base.t_entry_s"] = job.record.entry_guess_s() - 0.15
     except (NotInStore, PassageError) as exc:
         raise InputError(str(exc)) from None
+    out = sensitivity_stage(job, n=args.n, seed=args.seed, workers=args.workers)
+    if args.json:
+        emit_json(out)
+        return 0
+    print(
+        f"passage {job.passage.id}, model {job.version.name}: {out['runs']} runs "
+        + (
+            "(at the calibrated values)"
+            if out["aligned_to_calibration"]
+            else "(not calibrated: declared values)"
+        )
+    )
+    for name, d in out["outputs"].items():
+        print(f"  {name}:")
+        for k, v in sorted(d.items(), key=lambda kv: -kv[1]["ST"]):
+            print(
+                f"    {k:<30} S1 {v['S1']:+.3f} +- {v['S1_conf']:.3f}   "
+                f"ST {v['ST']:.3f} +- {v['ST_conf']:.3f}"
+            )
+    print(f"  figure: {out['figure']}")
+    return 0
+
+
+def sensitivity_stage(
+    job: PassageJob, *, n: int = 256, seed: int = 0, workers: int | None = None
+) -> dict:
+    """Sobol indices of a passage's fitted parameters (all but the entry time) at its latest
+    calibration; writes ``sensitivity`` rows and the bar figure; returns the ``ballast
+    sensitivity --json`` object."""
+    values = job.latest_calibration()
+    fixed = dict(values or {})
+    if values is None:
+        fixed["base.t_entry_s"] = job.record.entry_guess_s() - 0.15
     keys = [p.key for p in job.model.parameters if p.fit and p.key != "base.t_entry_s"]
     if not keys:
-        raise InputError(f"{args.model}: no fitted parameter other than the entry time")
+        raise InputError(f"{job.version.spec.path}: no fitted parameter other than the entry time")
     space = ParameterSpace.from_model(job.model, keys)
-    runs = args.n * (2 * space.dim + 2)
+    runs = n * (2 * space.dim + 2)
     with progress_bar(runs, f"Sobol, {runs} runs") as bar:
         result = sobol_indices(
             job.model.with_truncation(FAST),
             space,
             job.record.t_s,
             {"peak": Peak(), "correlation": Correlation(job.record.w_m)},
-            n=args.n,
-            seed=args.seed,
+            n=n,
+            seed=seed,
             fixed=fixed,
-            workers=args.workers,
+            workers=workers,
             progress=bar.update,
         )
     prov = job.provenance()
@@ -58,40 +87,24 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
         for out, d in result.indices.items()
         for k, v in d.items()
     ]
-    store.merge("sensitivity", pa.Table.from_pylist(rows, schema=RESULTS["sensitivity"]))
+    job.store.merge("sensitivity", pa.Table.from_pylist(rows, schema=RESULTS["sensitivity"]))
     figure = plot_sobol(
         result.indices,
         job.figure_path("sobol"),
         title=(
             f"{job.campaign} {job.passage.id}, model {job.version.name}: Sobol indices, "
-            f"N = {args.n} ({result.runs} runs)"
+            f"N = {n} ({result.runs} runs)"
         ),
     )
-    out = {
+    return {
         "passage": job.passage.id,
         "model_version": job.version.version_id,
-        "n": args.n,
+        "n": n,
         "runs": result.runs,
         "aligned_to_calibration": values is not None,
         "outputs": result.indices,
         "figure": str(figure),
     }
-    if args.json:
-        emit_json(out)
-        return 0
-    print(
-        f"passage {job.passage.id}, model {job.version.name}: {result.runs} runs "
-        f"({'at the calibrated values' if values else 'not calibrated: declared values'})"
-    )
-    for name, d in result.indices.items():
-        print(f"  {name}:")
-        for k, v in sorted(d.items(), key=lambda kv: -kv[1]["ST"]):
-            print(
-                f"    {k:<30} S1 {v['S1']:+.3f} +- {v['S1_conf']:.3f}   "
-                f"ST {v['ST']:.3f} +- {v['ST_conf']:.3f}"
-            )
-    print(f"  figure: {figure}")
-    return 0
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:

@@ -79,6 +79,7 @@ def diagnose(
     n_refit: int = 6,
     alpha: float = ALPHA,
     seed: int = 0,
+    time_varying: bool = True,
 ) -> Diagnosis:
     """Residual windows and bands, the ranking of absent effects, and the verdict.
 
@@ -94,6 +95,9 @@ def diagnose(
         Candidates refitted (the best by score p-value).
     alpha : float
         Family-wise false-alarm level of the verdict.
+    time_varying : bool
+        Consider the time-stepping effects (``train_mass``, ``vehicle_suspension``) as
+        candidates; their sensitivities cost seconds and a refit a minute.
 
     Returns
     -------
@@ -119,7 +123,9 @@ def diagnose(
     f1 = float(natural_frequencies(model.system(values), 1)[0])
     bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
     notes: list[str] = []
-    candidates = scan(model, record, values, calibration.fitted, residual, whiten, notes)
+    candidates = scan(
+        model, record, values, calibration.fitted, residual, whiten, notes, time_varying
+    )
     m = max(len(candidates), 1)
     chi0 = _whitened_chi2(whiten, residual)
     n_eff = max(len(residual) - 1, 1)

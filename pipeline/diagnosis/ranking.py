@@ -196,12 +196,16 @@ def scan(
     residual_m: np.ndarray,
     whiten: Whitener,
     notes: list[str] | None = None,
+    time_varying: bool = True,
 ) -> list[Candidate]:
-    """Score every absent effect; candidates sorted by p-value, then by the error the
-    linearised step is expected to leave (smallest first)."""
+    """Score every absent effect (without the time-stepping ones if ``time_varying`` is
+    False); candidates sorted by p-value, then by the error the linearised step is expected to
+    leave (smallest first)."""
     own = own_jacobian(model, values, fitted, record.t_s)
     out = []
     for cls in absent_effects(model, notes):
+        if cls.time_varying and not time_varying:
+            continue
         try:
             dirs, sides = _directions(model, cls, values, record.t_s)
         except EffectError as exc:

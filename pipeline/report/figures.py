@@ -24,25 +24,34 @@ def _save(fig, path: str | Path) -> Path:
 
 
 def plot_velocity_study(
-    study: VelocityStudy, path: str | Path, *, mark_speed_kmh: float | None = None
+    study: VelocityStudy,
+    path: str | Path,
+    *,
+    mark_speed_kmh: float | None = None,
+    marks: dict[str, float] | None = None,
+    title: str = "",
 ) -> Path:
     """DAF against the paper's alpha, one curve per damping ratio (the paper's Fig. 13).
 
-    Resonances of forces spaced L_v sit at alpha = 1/i; the passage speed is marked.
+    Resonances of forces spaced L_v sit at alpha = 1/i; the passage speed is marked
+    (``marks``: several, by label).
     """
+    marks = dict(marks or {})
+    if mark_speed_kmh is not None:
+        marks[f"{mark_speed_kmh:g} km/h"] = mark_speed_kmh
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     for c in study.curves:
         ax.plot(c.alpha, c.daf, lw=1.2, label=f"zeta = {c.zeta:g}")
     for i in range(1, 6):
         ax.axvline(1 / i, color="0.8", lw=0.8, zorder=0)
-    if mark_speed_kmh is not None:
-        a = mark_speed_kmh / 3.6 / (study.L_v_m * study.f1_Hz)
+    for label, speed in marks.items():
+        a = speed / 3.6 / (study.L_v_m * study.f1_Hz)
         ax.axvline(a, color="k", ls="--", lw=1)
-        ax.annotate(f"{mark_speed_kmh:g} km/h", (a, ax.get_ylim()[1]), ha="left", va="top")
+        ax.annotate(label, (a, ax.get_ylim()[1]), ha="left", va="top", rotation=90, fontsize=8)
     ax.set_xlabel(f"alpha = v / (L_v f1)   (L_v = {study.L_v_m:g} m, f1 = {study.f1_Hz:.3f} Hz)")
     ax.set_ylabel("dynamic amplification max|w| / max|w_static|")
     ax.legend(fontsize=8, ncols=2)
-    ax.set_title(f"Velocity study at x = {study.x_m:.2f} m (grey: resonances alpha = 1/i)")
+    ax.set_title(title or f"Velocity study at x = {study.x_m:.2f} m (grey: resonances alpha = 1/i)")
     return _save(fig, path)
 
 
@@ -249,4 +258,78 @@ def plot_ledger(rows: list[dict], path: str | Path, *, noise_floor: dict | None 
     ax.set_ylabel("Eq. 25 error")
     ax.legend(fontsize=8)
     ax.set_title("Ledger: error per version (dotted: the noise floor)")
+    return _save(fig, path)
+
+
+def plot_stabilization_rows(
+    poles: list[dict], modes: list[dict], f_psd, psd, path: str | Path, *, f_max_Hz: float
+) -> Path:
+    """The stabilization diagram from stored rows: poles per model order (filled: stable)
+    over the summed spectrum, the identified modes as red lines. Look for columns of filled
+    dots standing on the spectrum's peaks."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(9, 4.8), constrained_layout=True)
+    ax2 = ax.twinx()
+    keep = np.asarray(f_psd) <= f_max_Hz
+    ax2.semilogy(np.asarray(f_psd)[keep], np.asarray(psd)[keep], color="0.7", lw=1, zorder=0)
+    ax2.set_ylabel("summed PSD ((m/s^2)^2/Hz)")
+    f = np.array([p["f_Hz"] for p in poles])
+    order = np.array([p["order"] for p in poles])
+    stable = np.array([p["stable"] for p in poles], dtype=bool)
+    ax.scatter(f[~stable], order[~stable], s=8, c="0.6", marker="x", lw=0.6, label="pole")
+    ax.scatter(f[stable], order[stable], s=14, c="k", label="stable pole")
+    for m in modes:
+        ax.axvline(m["f_Hz"], color="tab:red", lw=0.8)
+        ax.annotate(
+            f"{m['kind'][0].upper()}{m['order']} {m['f_Hz']:.2f} Hz",
+            (m["f_Hz"], order.max() if len(order) else 1),
+            rotation=90,
+            va="top",
+            ha="right",
+            fontsize=7,
+            color="tab:red",
+        )
+    ax.set_xlim(0, f_max_Hz)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("model order")
+    ax.set_zorder(ax2.get_zorder() + 1)
+    ax.patch.set_visible(False)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("SSI-COV stabilization diagram over the spectrum (red: identified modes)")
+    return _save(fig, path)
+
+
+def plot_mode_shapes(modes: list[dict], sensors: list[dict], span_m: float, path) -> Path:
+    """Each identified mode's shape along the span, one line per row of sensors (by their
+    transverse position y): bending modes have both rows in phase, torsion modes in
+    opposition; the dotted lines are sin(n pi x / L) scaled to the measured peak."""
+    import numpy as np
+
+    n = max(len(modes), 1)
+    fig, axes = plt.subplots(
+        1, n, figsize=(3.2 * n, 3.2), squeeze=False, sharey=True, constrained_layout=True
+    )
+    rows = sorted({s["y_m"] for s in sensors})
+    x_fine = np.linspace(0, span_m, 200)
+    for ax, m in zip(axes[0], modes, strict=False):
+        shape = m["shape"]
+        for y, style in zip(rows, ("-o", "-s", "-^", "-v"), strict=False):
+            mine = sorted(
+                (s for s in sensors if s["y_m"] == y and s["id"] in shape), key=lambda s: s["x_m"]
+            )
+            xs = [0.0] + [s["x_m"] for s in mine] + [span_m]
+            vs = [0.0] + [shape[s["id"]] for s in mine] + [0.0]
+            ax.plot(xs, vs, style, ms=4, lw=1.2, label=f"row y = {y:+g} m")
+        ref = np.sin(m["order"] * np.pi * x_fine / span_m)
+        if m["kind"] == "bending":
+            peak = max(abs(v) for v in shape.values())
+            at = {s["id"]: np.sin(m["order"] * np.pi * s["x_m"] / span_m) for s in sensors}
+            sign = 1.0 if sum(v * at.get(k, 0.0) for k, v in shape.items()) >= 0 else -1.0
+            ax.plot(x_fine, sign * peak * ref, ":", color="0.4", lw=1)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_title(f"{m['kind']} {m['order']}: {m['f_Hz']:.3f} Hz", fontsize=9)
+        ax.set_xlabel("x along the span (m)")
+    axes[0][0].set_ylabel("mode shape (largest = 1)")
+    axes[0][0].legend(fontsize=7)
     return _save(fig, path)
