@@ -4,7 +4,8 @@ Generates the campaign (pipeline/synth/demo.py: an ambient record and three pass
 hidden effects), ingests it, identifies the modes, updates the beam, and for each passage runs
 the loop from the base model (diagnose, add the verdict's effect, calibrate, until ``none`` or
 ``unexplained``), then the Sobol study of each final version and the report.  Everything goes to
-``DIR``: the campaign folder and its truth, the store, the model versions and ``report.html``.
+``DIR``: the campaign folder and its truth, the store, the model versions, ``report.html`` and
+``summary.json`` (what ``--json`` prints).
 Re-running on the same folder reuses the campaign and writes nothing new to the store.
 """
 
@@ -256,6 +257,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         velocity_step_kmh=args.velocity_step,
         workers=args.workers,
     )
+    Path(args.out, "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     if args.json:
         emit_json(summary)
     else:

@@ -78,7 +78,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             )
             cal = calibrate(job.model, job.record, identify=False)
             write_calibration(job, cal)
-        d = diagnose(job.model, job.record, cal)
+        d = diagnose(job.model, job.record, cal, time_varying=not args.no_time_stepping)
     except (NotInStore, PassageError) as exc:
         raise InputError(str(exc)) from None
     figure = diagnosis_figure(job, d, cal.simulated_m)
@@ -185,6 +185,12 @@ def add_parsers(sub: argparse._SubParsersAction, model_sub: argparse._SubParsers
     p.add_argument("campaign")
     p.add_argument("--passage", required=True, help="passage id")
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
+    p.add_argument(
+        "--no-time-stepping",
+        action="store_true",
+        help="leave train_mass and vehicle_suspension out of the candidates (a refit costs "
+        "a minute each)",
+    )
     add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_diagnose)

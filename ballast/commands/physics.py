@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ballast.commands import diagnose
-from ballast.output import InputError, emit_json, progress_bar
+from ballast.commands.passages import find_passage, passage_case
+from ballast.output import InputError, add_store_argument, emit_json, progress_bar
 from pipeline.diagnosis.ranking import BUILT_IN
 from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
@@ -16,6 +17,8 @@ from pipeline.physics.effects.contract import check_effect
 from pipeline.physics.model import Model
 from pipeline.physics.model_file import load_model_version
 from pipeline.physics.velocity import DEFAULT_ZETAS, PAPER_SPEEDS_KMH, velocity_study
+from storage.delta import Store
+from storage.raw import NotInStore, campaign_manifest
 
 
 def cmd_effects(args: argparse.Namespace) -> int:
@@ -79,12 +82,18 @@ def cmd_model_check(args: argparse.Namespace) -> int:
 
 def cmd_velocity_study(args: argparse.Namespace) -> int:
     """DAF against speed for several damping ratios (the paper's Fig. 13)."""
-    case = paper.paper_case()
+    case, where = paper.paper_case(), "paper's case"
     if args.campaign or args.passage:
-        raise InputError(
-            "--campaign/--passage need an ingested campaign; the campaign store is not built yet "
-            "(run without them for the paper's case)"
-        )
+        if not (args.campaign and args.passage):
+            raise InputError("--campaign and --passage go together")
+        store = Store(args.store)
+        try:
+            manifest = campaign_manifest(store, args.campaign)
+        except NotInStore as exc:
+            raise InputError(str(exc)) from None
+        p = find_passage(manifest, args.campaign, args.passage)
+        case = passage_case(store, args.campaign, manifest, p, (manifest.bridge.span_m / 2,))
+        where = f"campaign {args.campaign}, passage {args.passage} ({p.train})"
     if args.model:
         model = load_model_version(args.model).build(case)
     else:
@@ -107,7 +116,7 @@ def cmd_velocity_study(args: argparse.Namespace) -> int:
         emit_json({**study.as_dict(), "h_m": model.grid.h, "plot": args.plot})
         return 0
     print(
-        f"velocity study, paper's case: f1 = {study.f1_Hz:.4f} Hz, L_v = {study.L_v_m:g} m, "
+        f"velocity study, {where}: f1 = {study.f1_Hz:.4f} Hz, L_v = {study.L_v_m:g} m, "
         f"static peak {study.static_max_m * 1e3:.4f} mm at x = {study.x_m:.3f} m "
         f"(h = {model.grid.h:.5f} m)"
     )
@@ -139,7 +148,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("velocity-study", help="dynamic amplification against train speed")
     p.add_argument("--campaign", help="campaign id (needs an ingested campaign)")
-    p.add_argument("--passage", help="passage id")
+    p.add_argument("--passage", help="passage id (its train, speed and EI from the store)")
+    add_store_argument(p)
     p.add_argument("--model", type=Path, help="MODEL.toml (default: the base model)")
     p.add_argument(
         "--zeta", type=float, nargs="+", help=f"damping ratios (default {DEFAULT_ZETAS})"

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -44,10 +45,22 @@ def plot_velocity_study(
         ax.plot(c.alpha, c.daf, lw=1.2, label=f"zeta = {c.zeta:g}")
     for i in range(1, 6):
         ax.axvline(1 / i, color="0.8", lw=0.8, zorder=0)
-    for label, speed in marks.items():
+    top = ax.get_ylim()[1]
+    for i, (label, speed) in enumerate(sorted(marks.items(), key=lambda kv: kv[1])):
         a = speed / 3.6 / (study.L_v_m * study.f1_Hz)
         ax.axvline(a, color="k", ls="--", lw=1)
-        ax.annotate(label, (a, ax.get_ylim()[1]), ha="left", va="top", rotation=90, fontsize=8)
+        ax.annotate(
+            label,
+            (a, top),
+            xytext=(3, -3 - 14 * i),
+            textcoords="offset points",
+            ha="left",
+            va="top",
+            fontsize=8,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
+    alpha_max = max(float(c.alpha.max()) for c in study.curves)
+    ax.set_xlim(0, 1.05 * alpha_max)
     ax.set_xlabel(f"alpha = v / (L_v f1)   (L_v = {study.L_v_m:g} m, f1 = {study.f1_Hz:.3f} Hz)")
     ax.set_ylabel("dynamic amplification max|w| / max|w_static|")
     ax.legend(fontsize=8, ncols=2)
@@ -254,6 +267,7 @@ def plot_ledger(rows: list[dict], path: str | Path, *, noise_floor: dict | None 
         if noise_floor and pid in noise_floor:
             ax.axhline(noise_floor[pid], color=line.get_color(), ls=":", lw=1)
     ax.set_yscale("log")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.set_xlabel("model version (in calibration order)")
     ax.set_ylabel("Eq. 25 error")
     ax.legend(fontsize=8)

@@ -104,6 +104,8 @@ def test_velocity_study_json(tmp_path):
     assert plot.stat().st_size > 10_000
 
 
-def test_campaign_velocity_study_is_refused_clearly():
-    r = ballast("velocity-study", "--campaign", "x", "--passage", "P1")
-    assert r.returncode == 2 and "campaign" in r.stderr
+def test_campaign_velocity_study_is_refused_clearly(tmp_path):
+    r = ballast("velocity-study", "--campaign", "x", "--passage", "P1", "--store", str(tmp_path))
+    assert r.returncode == 2 and "campaign 'x' has not been ingested" in r.stderr
+    r = ballast("velocity-study", "--campaign", "x")
+    assert r.returncode == 2 and "go together" in r.stderr

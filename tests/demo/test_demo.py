@@ -77,3 +77,24 @@ def test_full_demo(tmp_path):
     check_against_truth(run.summary, run.truth)
     assert len(run.summary["passages"]) == 3
     print(f"full demo: {run.seconds:.0f} s wall, {sum(run.summary['cpu_s'].values()):.0f} s CPU")
+
+
+def test_velocity_study_of_a_demo_passage(small_demo):
+    """``velocity-study --campaign --passage``: the passage's train and EI from the store."""
+    import json
+    import subprocess
+    import sys
+
+    args = ["velocity-study", "--campaign", "demo-span", "--passage", "P2"]
+    args += ["--store", str(small_demo.store), "--zeta", "0.02", "--speeds", "80", "100", "20"]
+    r = subprocess.run(
+        [sys.executable, "-m", "ballast", *args, "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    f1 = next(m["f_Hz"] for m in small_demo.summary["modes"] if m["order"] == 1)
+    assert abs(out["f1_Hz"] / f1 - 1) < F_TOL  # the updated beam's f1 is the identified one
+    assert out["L_v_m"] == 15.0  # the freight wagons
+    assert out["curves"][0]["speed_kmh"] == [80.0, 100.0]
