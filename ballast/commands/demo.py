@@ -112,7 +112,6 @@ def run_demo(
     base_path = models / "base.toml"
     _write_atomic(base_path, BASE_MODEL_TOML)
     timings: dict[str, float] = {}
-
     cpu_s: dict[str, float] = {}
 
     def lap(name: str, start: float) -> float:
