@@ -149,7 +149,7 @@ def sobol_indices(
             calc_second_order=True,
             num_resamples=num_resamples,
             conf_level=0.95,
-            seed=seed,
+            seed=seed + 1,  # SALib takes a seed of 0 for "unseeded" (``if seed:``)
         )
         indices[name] = {
             k: {q: float(res[q][i]) for q in ("S1", "S1_conf", "ST", "ST_conf")}

@@ -123,6 +123,8 @@ def diagnose(
     f1 = float(natural_frequencies(model.system(values), 1)[0])
     bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
     notes: list[str] = []
+    if not time_varying:
+        notes.append("the time-stepping effects (train_mass, vehicle_suspension) were not scanned")
     candidates = scan(
         model, record, values, calibration.fitted, residual, whiten, notes, time_varying
     )

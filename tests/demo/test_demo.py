@@ -62,7 +62,8 @@ def test_rerun_writes_nothing_new(small_demo):
     from storage.delta import Store
 
     store = Store(small_demo.store)
-    before = {t: store.version(t) for t in ("ledger", "calibrations", "diagnoses", "modes")}
+    tables = ("ledger", "calibrations", "diagnoses", "modes", "poles", "sensitivity", "qa")
+    before = {t: store.version(t) for t in tables}
     again = run_demo(small_demo.out, *SMALL)
     after = {t: store.version(t) for t in before}
     assert after == before
