@@ -10,7 +10,16 @@ import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import calibrate, demo, ingest, oma, physics, sensitivity, serve
+from ballast.commands import (
+    calibrate,
+    demo,
+    ingest,
+    oma,
+    physics,
+    report,
+    sensitivity,
+    serve,
+)
 from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
@@ -35,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     sensitivity.add_parsers(sub)
     physics.add_parsers(sub)
     serve.add_parsers(sub)
+    report.add_parsers(sub)
     return parser
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from types import SimpleNamespace
 
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.oma.identify import identify_modes
@@ -19,47 +20,68 @@ from storage.results import (
 )
 
 
-def cmd_oma(args: argparse.Namespace) -> int:
-    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
-    store = Store(args.store)
+def oma_stage(
+    store: Store,
+    campaign: str,
+    *,
+    i: int = 7,
+    order: int = 20,
+    blocks: int = 70,
+    decimate: int | None = None,
+) -> dict:
+    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes`` and
+    the stabilization figure; returns the ``ballast oma --json`` object."""
     try:
-        data = oma_input(store, args.campaign)
+        data = oma_input(store, campaign)
         result = identify_modes(
             data.y,
             data.fs,
             data.ids,
             data.y_m,
             data.delays_s,
-            i=args.i,
-            max_order=args.order,
-            n_blocks=args.blocks,
-            decimate=args.decimate,
+            i=i,
+            max_order=order,
+            n_blocks=blocks,
+            decimate=decimate,
         )
     except (NotInStore, OMAError, ValueError) as exc:
         raise InputError(str(exc)) from None
     y, fs, sensors, delays = data.y, data.fs, data.sensors, data.delays_s
-    _, modes = write_modes(store, args.campaign, result, data.ingest_hash)
-    figures = store.files_root / "figures" / args.campaign
+    _, modes = write_modes(store, campaign, result, data.ingest_hash)
+    figures = store.files_root / "figures" / campaign
     figures.mkdir(parents=True, exist_ok=True)
     from pipeline.report.figures import plot_stabilization
 
     fig = plot_stabilization(result, y, fs, figures / "stabilization.png")
+    return {
+        "campaign": campaign,
+        "modes": modes,
+        "settings": result.settings,
+        "mac_matrix": result.mac_matrix(),
+        "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
+        "figure": str(fig),
+        "fs_Hz": fs,
+    }
+
+
+def cmd_oma(args: argparse.Namespace) -> int:
+    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
+    out = oma_stage(
+        Store(args.store),
+        args.campaign,
+        i=args.i,
+        order=args.order,
+        blocks=args.blocks,
+        decimate=args.decimate,
+    )
     if args.json:
-        emit_json(
-            {
-                "campaign": args.campaign,
-                "modes": modes,
-                "settings": result.settings,
-                "mac_matrix": result.mac_matrix(),
-                "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
-                "figure": str(fig),
-            }
-        )
+        emit_json({k: v for k, v in out.items() if k != "fs_Hz"})
         return 0
+    modes, settings, fs, fig = out["modes"], out["settings"], out["fs_Hz"], out["figure"]
     print(
         f"campaign {args.campaign}: {len(modes)} modes "
-        f"(SSI-COV i={result.settings['i']}, n<={result.settings['max_order']}, "
-        f"n_b={result.settings['n_blocks']}, at {fs / result.settings['decimate']:g} Hz)"
+        f"(SSI-COV i={settings['i']}, n<={settings['max_order']}, "
+        f"n_b={settings['n_blocks']}, at {fs / settings['decimate']:g} Hz)"
     )
     for m in modes:
         print(
@@ -70,23 +92,23 @@ def cmd_oma(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_update_beam(args: argparse.Namespace) -> int:
-    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``."""
-    store = Store(args.store)
+def update_beam_stage(store: Store, campaign: str, modes: list[int] | None = None) -> dict:
+    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``
+    and the objective figure; returns the ``ballast update-beam --json`` object."""
     try:
-        manifest = campaign_manifest(store, args.campaign)
-        latest, bending = identified_bending(store, args.campaign, args.modes)
-        update, macs = update_beam_from_modes(manifest, bending, args.campaign)
+        manifest = campaign_manifest(store, campaign)
+        latest, bending = identified_bending(store, campaign, modes)
+        update, macs = update_beam_from_modes(manifest, bending, campaign)
     except (NotInStore, ModeMismatch) as exc:
         raise InputError(str(exc)) from None
-    write_beam_update(store, args.campaign, update, macs, latest, None)
+    write_beam_update(store, campaign, update, macs, latest, None)
     from pipeline.report.figures import plot_objective
 
-    figures = store.files_root / "figures" / args.campaign
+    figures = store.files_root / "figures" / campaign
     figures.mkdir(parents=True, exist_ok=True)
     fig = plot_objective(update, figures / "objective.png")
-    out = {
-        "campaign": args.campaign,
+    return {
+        "campaign": campaign,
         "EI_Nm2": update.EI_Nm2,
         "EI_std_Nm2": update.EI_std_Nm2,
         "f_theo_Hz": update.f_theo_Hz,
@@ -96,9 +118,15 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
         "h_m": update.h_m,
         "figure": str(fig),
     }
+
+
+def cmd_update_beam(args: argparse.Namespace) -> int:
+    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``."""
+    out = update_beam_stage(Store(args.store), args.campaign, args.modes)
     if args.json:
         emit_json(out)
         return 0
+    update, macs, fig = SimpleNamespace(**out), out["mac"], out["figure"]
     print(
         f"campaign {args.campaign}: EI = {update.EI_Nm2:.5e} +- {update.EI_std_Nm2:.2e} N m^2 "
         f"from bending mode(s) {update.modes_used} (grid h = {update.h_m:.4f} m)"
