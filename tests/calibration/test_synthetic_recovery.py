@@ -1,7 +1,10 @@
 """Calibration on synthetic passages with known parameters (issue 5's must-show): over ten noise
 seeds every identifiable parameter lands within 3 reported standard deviations of the truth, the
 reported deviation is within a factor 2 of the spread across seeds, and the ballast layer's
-k_f and c_f are reported non-identifiable with the paper's track."""
+k_f and c_f are reported non-identifiable with the paper's track.  The default suite fits three
+of the seeds (the ten, and the spread, are slow: 140 s)."""
+
+import functools
 
 import numpy as np
 import pytest
@@ -11,6 +14,7 @@ from pipeline.synth.campaign import PassageSpec
 from tests.calibration.synthetic import SPEC, fit_model, noisy_record, truth_passage
 
 SEEDS = range(10)
+FAST_SEEDS = range(3)
 TRUE = {
     "bridge_damping.zeta": 0.03,
     "speed_error.speed_factor": 1.04,
@@ -31,29 +35,42 @@ PASSAGE = PassageSpec(
 EFFECTS = ["bridge_damping", "speed_error", "sensor_drift", "load_scale"]
 
 
-@pytest.fixture(scope="module")
-def fits():
-    t, w = truth_passage(PASSAGE)
-    out = []
-    for seed in SEEDS:
-        rec, d = noisy_record(t, w, seed)
-        cal = calibrate(fit_model(PASSAGE, EFFECTS, rec), rec, seed=seed, identify=seed == 0)
-        # the record's baseline is the median of the quiet part: what it removed from the offset
-        baseline = np.mean([np.median(x[rec.quiet]) / 1e3 - 25e-3 for x in d])
-        truth = dict(TRUE, **{"base.EI_Nm2": SPEC.EI_Nm2, "base.t_entry_s": PASSAGE.lead_s})
-        truth["sensor_drift.offset_m"] = OFFSET_M - baseline
-        out.append((cal, truth))
-    return out
+@functools.cache
+def truth():
+    return truth_passage(PASSAGE)
 
 
-def test_every_parameter_within_three_reported_sigma(fits):
+@functools.cache
+def fit_seed(seed: int):
+    t, w = truth()
+    rec, d = noisy_record(t, w, seed)
+    cal = calibrate(fit_model(PASSAGE, EFFECTS, rec), rec, seed=seed, identify=seed == 0)
+    # the record's baseline is the median of the quiet part: what it removed from the offset
+    baseline = np.mean([np.median(x[rec.quiet]) / 1e3 - 25e-3 for x in d])
+    values = dict(TRUE, **{"base.EI_Nm2": SPEC.EI_Nm2, "base.t_entry_s": PASSAGE.lead_s})
+    values["sensor_drift.offset_m"] = OFFSET_M - baseline
+    return cal, values
+
+
+def within_three_sigma(fits):
     for cal, truth in fits:
         assert cal.error < 1.5 * cal.noise_floor
         for k, v in truth.items():
             assert abs(cal.values[k] - v) < 3 * cal.std[k], (k, cal.values[k], v, cal.std[k])
 
 
-def test_reported_sigma_matches_the_spread_across_seeds(fits):
+def test_every_parameter_within_three_reported_sigma():
+    within_three_sigma([fit_seed(s) for s in FAST_SEEDS])
+
+
+@pytest.mark.slow
+def test_every_parameter_within_three_reported_sigma_over_ten_seeds():
+    within_three_sigma([fit_seed(s) for s in SEEDS])
+
+
+@pytest.mark.slow
+def test_reported_sigma_matches_the_spread_across_seeds():
+    fits = [fit_seed(s) for s in SEEDS]
     for k in fits[0][1]:
         errors = np.array([cal.values[k] - truth[k] for cal, truth in fits])
         spread = np.std(errors, ddof=1)
@@ -61,8 +78,8 @@ def test_reported_sigma_matches_the_spread_across_seeds(fits):
         assert 0.5 < reported / spread < 2.0, (k, reported, spread)
 
 
-def test_identifiable_parameters_are_reported_so(fits):
-    cal = fits[0][0]
+def test_identifiable_parameters_are_reported_so():
+    cal = fit_seed(0)[0]
     assert {k: v.verdict for k, v in cal.verdicts.items()} == {
         k: "identifiable" for k in cal.fitted
     }
