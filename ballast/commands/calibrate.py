@@ -126,10 +126,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import pyarrow.parquet as pq
 
     store = Store(args.store)
-    try:
-        manifest = campaign_manifest(store, args.campaign)
-    except NotInStore as exc:
-        raise InputError(str(exc)) from None
+    manifest = campaign_manifest(store, args.campaign)  # NotInStore: exit 2
     p = find_passage(manifest, args.campaign, args.passage)
     version = load_model_version(args.model)
     x_out = tuple(sorted({x.x_m for x in manifest.lasers}))

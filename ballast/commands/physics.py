@@ -18,7 +18,7 @@ from pipeline.physics.model import Model
 from pipeline.physics.model_file import load_model_version
 from pipeline.physics.velocity import DEFAULT_ZETAS, PAPER_SPEEDS_KMH, velocity_study
 from storage.delta import Store
-from storage.raw import NotInStore, campaign_manifest
+from storage.raw import campaign_manifest
 
 
 def cmd_effects(args: argparse.Namespace) -> int:
@@ -87,10 +87,7 @@ def cmd_velocity_study(args: argparse.Namespace) -> int:
         if not (args.campaign and args.passage):
             raise InputError("--campaign and --passage go together")
         store = Store(args.store)
-        try:
-            manifest = campaign_manifest(store, args.campaign)
-        except NotInStore as exc:
-            raise InputError(str(exc)) from None
+        manifest = campaign_manifest(store, args.campaign)  # NotInStore: exit 2
         p = find_passage(manifest, args.campaign, args.passage)
         case = passage_case(store, args.campaign, manifest, p, (manifest.bridge.span_m / 2,))
         where = f"campaign {args.campaign}, passage {args.passage} ({p.train})"
