@@ -234,6 +234,8 @@ def test_killed_run_reruns_whole_alongside_a_second_campaign(session):
     check_campaign(store, "span-c", 1, other)
 
     # the scheduled deployment's watched folder: every campaign in it, here all known already
+    # (campaign a is processed by the default test; again here when this test runs alone)
+    assert server.wait(trigger(server, root / "a"), timeout=300)["state"]["type"] == "COMPLETED"
     for x in ("a", "c"):
         shutil.copytree(root / x, root / "watched" / x)
     now = {t: store.version(t) for t in TABLES}
