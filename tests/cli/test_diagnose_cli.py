@@ -6,13 +6,12 @@ contract-checked and ranked with the built-in ones, and so is one from an instal
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
 from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
 from storage.delta import Store
+from tests.ballast_cli import run_ballast
 from tests.effect_plugin import NAME as EP_EFFECT
 from tests.effect_plugin import install_plugin
 
@@ -42,13 +41,7 @@ ENV = dict(os.environ)
 
 
 def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "ballast", *args],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        env=ENV,
-    )
+    return run_ballast(*args, env=ENV)
 
 
 @pytest.fixture(scope="module")

@@ -3,11 +3,10 @@ discovered, listed, put in a model and contract-checked like a built-in one, thr
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
+from tests.ballast_cli import run_ballast
 from tests.effect_plugin import NAME, install_plugin
 
 
@@ -21,13 +20,7 @@ def plugin_env(tmp_path_factory):
 
 
 def run(env, *args):
-    return subprocess.run(
-        [sys.executable, "-m", "ballast", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-    )
+    return run_ballast(*args, env=env, timeout=300)
 
 
 def test_an_installed_effect_is_listed_with_its_declaration(plugin_env):
