@@ -97,15 +97,18 @@ def _beam_key(context, p: dict[str, Any]) -> str:
 def beam(
     campaign: str, store: str | None, modes_hash: str, modes: list[int] | None, run_id: str
 ) -> dict:
-    """EI of the equivalent beam from the latest identified bending modes."""
-    from storage.raw import campaign_manifest
-    from storage.results import identified_bending, update_beam_from_modes, write_beam_update
+    """EI of the equivalent beam from the latest identified bending modes (the same stage as
+    ``ballast update-beam``); writes ``beam_updates`` and the findings' ``qa`` rows."""
+    from storage.results import beam_update_stage
 
     s = open_store(store, run_id, campaign=campaign)
-    latest, bending = identified_bending(s, campaign, modes)
-    update, macs = update_beam_from_modes(campaign_manifest(s, campaign), bending, campaign)
-    write_beam_update(s, campaign, update, macs, latest, run_id)
-    return {"input_hash": latest, "EI_Nm2": update.EI_Nm2, "modes_used": update.modes_used}
+    latest, stage = beam_update_stage(s, campaign, modes, run_id)
+    return {
+        "input_hash": latest,
+        "EI_Nm2": stage.update.EI_Nm2,
+        "modes_used": stage.update.modes_used,
+        "findings": [f.as_dict() for f in stage.findings],
+    }
 
 
 def _passage_key(context, p: dict[str, Any]) -> str:

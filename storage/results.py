@@ -127,51 +127,137 @@ def identified_bending(
 
 
 class ModeMismatch(ValueError):
-    """An identified bending mode whose shape is not the beam mode of its order."""
+    """No identified bending mode is the pinned beam's mode of its order: nothing to fit EI to."""
 
 
-def update_beam_from_modes(manifest, bending: list[dict], campaign: str = ""):
-    """Beam updating from identified bending ``modes`` rows; returns ``(update, macs)``.
+@dataclass
+class BeamStage:
+    """What beam updating gives (:func:`update_beam_from_modes`).
 
-    ``macs`` are the MACs of the identified shapes against the sine shapes. Raises
-    :class:`ModeMismatch` naming the modes whose shape is not that beam mode (a short ambient
-    record can miss a mode and number the next in its place).
+    Attributes
+    ----------
+    update : BeamUpdate
+        EI fitted to the modes consistent with the pinned beam.
+    macs : list of float
+        MACs of the used modes' shapes against the sines, aligned with ``update.modes_used``.
+    supports : SupportAssessment
+        Every identified mode's check and what they say about the supports.
+    findings : list of Finding
+        QA/updating findings (modes left out, support conditions); none for pinned supports.
+    f_exp_Hz : list of float
+        The used modes' identified frequencies (Hz).
+    """
+
+    update: object
+    macs: list[float]
+    supports: object
+    findings: list
+    f_exp_Hz: list[float]
+
+
+def _mode_shapes(manifest, bending: list[dict]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Each mode's shape at the manifest's accelerometers and their positions x (m)."""
+    sensors = {a.id: a for a in manifest.accelerometers}
+    shapes, xs = [], []
+    for m in bending:
+        shape = json.loads(m["shape"])
+        ids = [k for k in shape if k in sensors]
+        shapes.append(np.array([shape[k] for k in ids]))
+        xs.append(np.array([sensors[k].x_m for k in ids]))
+    return shapes, xs
+
+
+def update_beam_from_modes(manifest, bending: list[dict], campaign: str = "") -> BeamStage:
+    """Beam updating from identified bending ``modes`` rows.
+
+    The modes whose shape is not the pinned beam's mode of their order (MAC below
+    :data:`pipeline.updating.beam.MAC_MIN`) are left out with a finding that says whether they
+    are that mode of a beam whose supports are not pinned or not a mode of the beam at all (a
+    short ambient record can miss a mode and number the next in its place); when ``f2 / f1``
+    departs from the pinned beam's, EI comes from mode 1 alone (:mod:`pipeline.updating.supports`).
+    Raises :class:`ModeMismatch` when no mode is left.
     """
     from pipeline.physics.assembly import Beam
-    from pipeline.updating.beam import beam_mac, mismatched_shapes, update_beam
+    from pipeline.updating.supports import assess_supports, support_findings
 
     b = manifest.bridge
     track = Beam(b.track.mass_per_length_kg_m, b.track.EI_Nm2) if b.track else None
     stds = [m["f_std_Hz"] for m in bending]
-    update = update_beam(
+    f_std = stds if all(np.isfinite(stds)) else None
+    shapes, xs = _mode_shapes(manifest, bending)
+    supports = assess_supports(
+        [m["order"] for m in bending],
         [m["f_Hz"] for m in bending],
+        shapes,
+        xs,
         span_m=b.span_m,
         mass_kg_m=b.mass_per_length_kg_m,
-        modes=[m["order"] for m in bending],
-        f_std_Hz=stds if all(np.isfinite(stds)) else None,
+        f_std_Hz=f_std,
         track=track,
     )
-    sensors = {a.id: a for a in manifest.accelerometers}
-    macs = []
-    for m in bending:
-        shape = json.loads(m["shape"])
-        ids = [k for k in shape if k in sensors]
-        macs.append(
-            beam_mac(
-                np.array([shape[k] for k in ids]),
-                np.array([sensors[k].x_m for k in ids]),
-                m["order"],
-                b.span_m,
-            )
-        )
-    bad = mismatched_shapes([m["order"] for m in bending], [m["f_Hz"] for m in bending], macs)
-    if bad:
-        raise ModeMismatch(
-            f"campaign {campaign!r}: " + "; ".join(bad) + ": its shape is not that beam "
-            "mode (the ambient record may have missed a mode); choose the modes with --modes "
-            "(flows: beam_modes)"
-        )
-    return update, macs
+    use = supports.use()
+    if not use:
+        lines = "; ".join(f.message for f in support_findings(supports, float("nan"), []))
+        raise ModeMismatch(f"campaign {campaign!r}: no mode to fit EI to: {lines}")
+    update = _pinned_update(bending, use, f_std, b, track)
+    return BeamStage(
+        update=update,
+        macs=[supports.checks[i].mac_pinned for i in use],
+        supports=supports,
+        findings=support_findings(supports, update.EI_Nm2, update.modes_used),
+        f_exp_Hz=[bending[i]["f_Hz"] for i in use],
+    )
+
+
+def _pinned_update(bending: list[dict], use: list[int], f_std, bridge, track):
+    """The pinned beam's EI from the modes ``use`` (indices into ``bending``)."""
+    from pipeline.updating.beam import update_beam
+
+    return update_beam(
+        [bending[i]["f_Hz"] for i in use],
+        span_m=bridge.span_m,
+        mass_kg_m=bridge.mass_per_length_kg_m,
+        modes=[bending[i]["order"] for i in use],
+        f_std_Hz=None if f_std is None else [f_std[i] for i in use],
+        track=track,
+    )
+
+
+def beam_update_stage(
+    store: Store, campaign: str, modes: list[int] | None = None, run_id: str | None = None
+) -> tuple[str, BeamStage]:
+    """The update-beam stage, for the CLI and the flows alike: reads the campaign's latest
+    bending modes (``modes``: only these orders), fits the beam, writes the ``beam_updates`` row
+    and the findings' ``qa`` rows (provenance: the identification's input hash).
+
+    Returns that input hash and the :class:`BeamStage`. Raises ``NotInStore`` or
+    :class:`ModeMismatch`.
+    """
+    run_id = run_id or uuid.uuid4().hex[:12]
+    manifest = campaign_manifest(store, campaign)
+    latest, bending = identified_bending(store, campaign, modes)
+    stage = update_beam_from_modes(manifest, bending, campaign)
+    write_beam_update(store, campaign, stage.update, stage.macs, latest, run_id)
+    write_beam_findings(store, campaign, stage.findings, latest, run_id)
+    return latest, stage
+
+
+def write_beam_findings(
+    store: Store, campaign: str, findings: list, input_hash: str, run_id: str | None
+) -> int:
+    """Write the beam updating's findings as ``qa`` rows; returns the rows written."""
+    if not findings:
+        return 0
+    return store.merge(
+        "qa",
+        result_rows(
+            "qa",
+            [f.as_dict() for f in findings],
+            run_id=run_id or uuid.uuid4().hex[:12],
+            campaign=campaign,
+            input_hash=input_hash,
+        ),
+    )
 
 
 def write_beam_update(

@@ -9,15 +9,8 @@ from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError
 from storage.delta import Store
-from storage.raw import NotInStore, campaign_manifest
-from storage.results import (
-    ModeMismatch,
-    identified_bending,
-    oma_input,
-    update_beam_from_modes,
-    write_beam_update,
-    write_modes,
-)
+from storage.raw import NotInStore
+from storage.results import ModeMismatch, beam_update_stage, oma_input, write_modes
 
 
 def oma_stage(
@@ -93,15 +86,14 @@ def cmd_oma(args: argparse.Namespace) -> int:
 
 
 def update_beam_stage(store: Store, campaign: str, modes: list[int] | None = None) -> dict:
-    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``
-    and the objective figure; returns the ``ballast update-beam --json`` object."""
+    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``,
+    the findings' ``qa`` rows and the objective figure; returns the ``ballast update-beam
+    --json`` object."""
     try:
-        manifest = campaign_manifest(store, campaign)
-        latest, bending = identified_bending(store, campaign, modes)
-        update, macs = update_beam_from_modes(manifest, bending, campaign)
+        _, stage = beam_update_stage(store, campaign, modes)
     except (NotInStore, ModeMismatch) as exc:
         raise InputError(str(exc)) from None
-    write_beam_update(store, campaign, update, macs, latest, None)
+    update = stage.update
     from pipeline.report.figures import plot_objective
 
     figures = store.files_root / "figures" / campaign
@@ -112,11 +104,14 @@ def update_beam_stage(store: Store, campaign: str, modes: list[int] | None = Non
         "EI_Nm2": update.EI_Nm2,
         "EI_std_Nm2": update.EI_std_Nm2,
         "f_theo_Hz": update.f_theo_Hz,
-        "mac": macs,
+        "mac": stage.macs,
         "modes_used": update.modes_used,
-        "f_exp_Hz": [m["f_Hz"] for m in bending],
+        "f_exp_Hz": stage.f_exp_Hz,
         "h_m": update.h_m,
         "figure": str(fig),
+        "mode_checks": [c.as_dict() for c in stage.supports.checks],
+        "supports": stage.supports.as_dict(),
+        "findings": [f.as_dict() for f in stage.findings],
     }
 
 
@@ -138,6 +133,8 @@ def cmd_update_beam(args: argparse.Namespace) -> int:
             f"  mode {n}: f_exp {fe:.4f} Hz, f_theo {ft:.4f} Hz ({100 * (fe - ft) / fe:+.3f} %), "
             f"MAC vs sin {mc:.4f}"
         )
+    for f in out["findings"]:
+        print(f"  {f['severity']}: {f['stream']}: {f['check']}: {f['message']}")
     print(f"figure: {fig}")
     return 0
 

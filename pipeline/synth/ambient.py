@@ -30,6 +30,24 @@ class Mode:
         return s * np.sign(y_m) if self.kind == "torsion" else s
 
 
+@dataclass(frozen=True)
+class GivenShapeMode(Mode):
+    """A mode whose bending shape is given at stations along the span instead of the sine.
+
+    ``x_stations_m`` (m, increasing) and ``w_stations`` (any scale) sample the shape along the
+    span; it is interpolated linearly between them (a fine sampling, e.g. a mode of a beam on
+    elastic bearings from an eigen-analysis).  Torsion takes the sign of y as in :class:`Mode`.
+    """
+
+    x_stations_m: tuple[float, ...] = ()
+    w_stations: tuple[float, ...] = ()
+
+    def shape(self, x_m: np.ndarray, y_m: np.ndarray, span_m: float) -> np.ndarray:
+        """The given shape at ``x_m`` (``span_m`` unused); the sign of y for torsion."""
+        s = np.interp(np.asarray(x_m, float), self.x_stations_m, self.w_stations)
+        return s * np.sign(y_m) if self.kind == "torsion" else s
+
+
 def modal_accelerations(
     modes: list[Mode], fs_fine: float, n: int, rng: np.random.Generator, amplitude: float = 1e-3
 ) -> np.ndarray:
