@@ -43,7 +43,7 @@ def main() -> None:
         110.0,
         effects=(
             ("bridge_damping", {"zeta": 0.02}),
-            ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2e-6}),
+            ("sensor_drift", {"drift_m_s": 2e-6}),
         ),
     )
     t, w, _, _ = simulate_passage(spec, passage)

@@ -192,6 +192,7 @@ def _search(
     method: str,
     seed: int,
     de_options: Mapping[str, object] | None,
+    polish_start: bool = False,
 ):
     nfev = 0
     if method == "global":
@@ -207,9 +208,16 @@ def _search(
             **opts,
         )
         nfev += de.nfev
-        x0 = de.x
-    res = _least_squares(fun_fast, x0)
-    nfev += res.nfev
+        starts = [de.x]
+        if polish_start and not np.allclose(de.x, x0):
+            starts.append(np.clip(x0, 0.0, 1.0))
+    else:
+        starts = [x0]
+    # the start (a parent's optimum) is polished too: the search's best on the decimated record
+    # can lie in another basin, and a calibration should never end worse than where it began
+    fits = [_least_squares(fun_fast, x) for x in starts]
+    nfev += sum(f.nfev for f in fits)
+    res = min(fits, key=lambda f: f.cost)
     if fun_exact is not None:
         res = _least_squares(fun_exact, res.x, max_nfev=50)
         nfev += res.nfev
@@ -293,7 +301,16 @@ def calibrate(
     coarse = _Residual([model.with_truncation(FAST)], [_decimated(record)], space, assign)
     exact = _Residual([model], [record], space, assign)
     x0 = space.to_unit([start[k] for k in space.keys])
-    res, nfev = _search(coarse, fast, exact if exact_polish else None, x0, method, seed, de_options)
+    res, nfev = _search(
+        coarse,
+        fast,
+        exact if exact_polish else None,
+        x0,
+        method,
+        seed,
+        de_options,
+        polish_start=bool(start_values),
+    )
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     values = {**start, **space.as_dict(best)}

@@ -32,6 +32,12 @@ REFIT_P = 0.05
 EXPLAIN_FRACTION = 0.5
 #: Above this multiple of the noise floor a model is never declared complete.
 COMPLETE_RATIO = 1.5
+#: What a candidate must explain, at least, as a multiple of the white laser noise: the part of
+#: the residual its refit removes, ``sqrt(E0^2 - E1^2)`` in Eq. 25 units, must reach this many
+#: noise floors.  Below it the effect changes the prediction by less than the sensor's noise
+#: does: a laser that wanders, or a model-form misfit of a real bridge, always leaves such a
+#: residue, and some stand-in always finds a "significant" share of it.
+PRACTICAL_FLOORS = 1.0
 
 GLOBAL_RETRIES = 2
 """Far from the noise, when no local refit explains the record, the best-ranked candidates (at
@@ -69,6 +75,28 @@ class Diagnosis:
             "verdict": self.verdict,
             "reason": self.reason,
         }
+
+
+def explained_floors(error: float, refit_error: float, floor: float) -> float:
+    """The part of the residual a refit removes, ``sqrt(E0^2 - E1^2)``, in noise floors (0 when
+    the refit is no better)."""
+    gain = error**2 - refit_error**2
+    return math.sqrt(gain) / floor if gain > 0 else 0.0
+
+
+def nested_start(child: Model, effect: str, values: dict[str, float]) -> dict[str, float]:
+    """Start values for a refit with ``effect`` added: the parent's optimum, and the effect's
+    parameters at their neutral values where those are finite and admissible, so the search
+    starts from the parent's own response and can only improve on it (from the defaults a
+    local search may settle in a worse minimum of the larger model)."""
+    start = dict(values)
+    settings = {p.key: p for p in child.parameters}
+    for p in get_effect(effect).params:
+        key = f"{effect}.{p.name}"
+        lo, hi = settings[key].bounds
+        if math.isfinite(p.neutral) and lo <= p.neutral <= hi:
+            start[key] = p.neutral
+    return start
 
 
 def _whitened_chi2(whiten: Whitener, residual_m: np.ndarray) -> float:
@@ -162,17 +190,24 @@ def diagnose(
         )
         cand.bic_drop = drop - k * math.log(n_eff)
         explains = calibration.error - refit.error >= EXPLAIN_FRACTION * excess
-        significant = cand.refit_p_value < alpha / m and cand.bic_drop > 0 and explains
+        practical = explained_floors(calibration.error, refit.error, calibration.noise_floor)
+        significant = (
+            cand.refit_p_value < alpha / m
+            and cand.bic_drop > 0
+            and explains
+            and practical >= PRACTICAL_FLOORS
+        )
         if significant and (best is None or cand.bic_drop > best[0]):
             best = (cand.bic_drop, cand, refit)
 
     def refit_with(cand: Candidate, method: str) -> Calibration:
+        child = model.with_effect(cand.effect)
         return calibrate(
-            model.with_effect(cand.effect),
+            child,
             record,
             method=method,
             identify=False,
-            start_values=values,
+            start_values=nested_start(child, cand.effect, values),
             seed=seed,
             exact_polish=False,
         )

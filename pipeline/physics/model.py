@@ -118,8 +118,20 @@ class FitParameter:
     unit: str
 
 
+#: Largest baseline error (m) the base model's ``offset_m`` may take: a laser's slow wander is
+#: of micrometres; a larger shift is a sensor effect (``sensor_drift``) or a bad record.
+OFFSET_BOUND_M = 1e-4
+
+
 def base_params(case: BridgeCase) -> tuple[Param, ...]:
-    """The base model's own parameters: EI (from beam updating) and the entry time."""
+    """The base model's own parameters: EI (from beam updating), the entry time and the
+    record's baseline error.
+
+    The record's zero is the median of its first quiet second (pipeline/signal/passage.py); a
+    laser whose reading wanders slowly (a micrometre over a second) leaves that zero off by
+    about the wander, which a fit without ``offset_m`` absorbs into EI (0.2 % per micrometre
+    under the paper's train) and the diagnosis then explains by a stand-in.
+    """
     return (
         Param(
             "EI_Nm2",
@@ -137,10 +149,19 @@ def base_params(case: BridgeCase) -> tuple[Param, ...]:
             0.0,
             "time of the train front at x = 0, on the record's time axis",
         ),
+        Param(
+            "offset_m",
+            "m",
+            0.0,
+            (-OFFSET_BOUND_M, OFFSET_BOUND_M),
+            0.0,
+            "the record's zero minus the bridge at rest (the baseline, a median of the quiet "
+            "record, is off by a laser's slow wander)",
+        ),
     )
 
 
-BASE_FIT_DEFAULTS = {"EI_Nm2": False, "t_entry_s": True}
+BASE_FIT_DEFAULTS = {"EI_Nm2": False, "t_entry_s": True, "offset_m": True}
 
 
 def resolve_effect(effect: str | type[Effect] | Effect) -> type[Effect]:
@@ -367,6 +388,7 @@ class Model:
         return np.asarray(x_out, dtype=float)
 
     def _measure(self, t_rel: np.ndarray, w: np.ndarray, v: Mapping[str, float]) -> np.ndarray:
+        w = w + v["base.offset_m"]
         for cls in self.effects:
             w = cls().output(t_rel, w, self._effect_values(cls, v))
         return w

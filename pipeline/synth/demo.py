@@ -35,7 +35,7 @@ DEMO_PASSAGES = (
         effects=(DAMPING, ("load_scale", {"scale": 1.08})),
     ),
     PassageSpec(
-        "P3", 120.0, effects=(DAMPING, ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2.5e-6}))
+        "P3", 120.0, effects=(DAMPING, ("sensor_drift", {"drift_m_s": 2.5e-6}))
     ),
 )
 

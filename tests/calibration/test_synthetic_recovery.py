@@ -21,13 +21,12 @@ TRUE = {
     "load_scale.scale": 0.93,
     "sensor_drift.drift_m_s": -1.5e-6,
 }
-OFFSET_M = 4e-6
 PASSAGE = PassageSpec(
     "P1",
     110.0,
     effects=(
         ("bridge_damping", {"zeta": TRUE["bridge_damping.zeta"]}),
-        ("sensor_drift", {"offset_m": OFFSET_M, "drift_m_s": TRUE["sensor_drift.drift_m_s"]}),
+        ("sensor_drift", {"drift_m_s": TRUE["sensor_drift.drift_m_s"]}),
         ("load_scale", {"scale": TRUE["load_scale.scale"]}),
     ),
     true_speed_factor=TRUE["speed_error.speed_factor"],
@@ -45,10 +44,10 @@ def fit_seed(seed: int):
     t, w = truth()
     rec, d = noisy_record(t, w, seed)
     cal = calibrate(fit_model(PASSAGE, EFFECTS, rec), rec, seed=seed, identify=seed == 0)
-    # the record's baseline is the median of the quiet part: what it removed from the offset
+    # the record's zero is the median of the quiet part: the base's offset is what it removed
     baseline = np.mean([np.median(x[rec.quiet]) / 1e3 - 25e-3 for x in d])
     values = dict(TRUE, **{"base.EI_Nm2": SPEC.EI_Nm2, "base.t_entry_s": PASSAGE.lead_s})
-    values["sensor_drift.offset_m"] = OFFSET_M - baseline
+    values["base.offset_m"] = -baseline
     return cal, values
 
 

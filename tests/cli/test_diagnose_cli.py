@@ -58,7 +58,7 @@ def campaign(tmp_path_factory):
                 110.0,
                 effects=(
                     ("bridge_damping", {"zeta": 0.02}),
-                    ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2.5e-6}),
+                    ("sensor_drift", {"drift_m_s": 2.5e-6}),
                 ),
             ),
         ),

@@ -40,8 +40,6 @@ def check_against_truth(summary: dict, truth: dict) -> None:
         for effect, values in t["effects"].items():
             for name, value in values.items():
                 key = f"{effect}.{name}"
-                if key == "sensor_drift.offset_m":
-                    continue  # the baseline removal shifts it (docs/calibration.md)
                 v = params[key]
                 assert abs(v["value"] - value) < 3 * v["std"], (key, v, value)
 

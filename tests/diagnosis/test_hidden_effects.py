@@ -13,7 +13,7 @@ CASES = [
     ("bridge_damping", {"zeta": 0.02}, "zeta", 1.0),
     ("axle_loads", {}, None, 1.0),
     ("speed_error", {}, "speed_factor", 1.03),
-    ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2e-6}, "drift_m_s", 1.0),
+    ("sensor_drift", {"drift_m_s": 2e-6}, "drift_m_s", 1.0),
 ]
 SLOW = [
     ("train_mass", {"mass_fraction": 0.5}, "mass_fraction", 1.0),

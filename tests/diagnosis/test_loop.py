@@ -23,7 +23,7 @@ def test_two_hidden_effects_are_found_in_turn_and_the_error_falls():
     passage = passage_with(
         [
             ("bridge_damping", {"zeta": 0.02}),
-            ("sensor_drift", {"offset_m": 0.0, "drift_m_s": 2e-6}),
+            ("sensor_drift", {"drift_m_s": 2e-6}),
         ],
         speed_factor=1.03,
     )

@@ -162,11 +162,11 @@ def test_load_scale_is_linear_and_speed_error_is_a_speed():
     np.testing.assert_allclose(fast, direct.simulate(T), rtol=1e-12, atol=1e-15)
 
 
-def test_sensor_drift_adds_a_line():
-    p = {"offset_m": 2e-5, "drift_m_s": -3e-6}
-    w = paper_model([("sensor_drift", p)]).simulate(T)
+def test_sensor_drift_adds_a_line_and_the_base_offset_a_constant():
+    p = {"drift_m_s": -3e-6}
+    w = paper_model([("sensor_drift", p)]).simulate(T, {"base.offset_m": 2e-5})
     base = paper_model().simulate(T)
-    np.testing.assert_allclose(w - base, (p["offset_m"] + p["drift_m_s"] * T)[None, :], atol=1e-15)
+    np.testing.assert_allclose(w - base, (2e-5 + p["drift_m_s"] * T)[None, :], atol=1e-15)
 
 
 def test_axle_loads_split_the_junction_peaks(base_record):

@@ -134,6 +134,6 @@ def test_version_id_fills_base_fit_defaults_and_ignores_the_sign_of_zero(tmp_pat
         write(tmp_path, "[base]\nEI_Nm2 = { value = 1.3e11, fit = false }\n", "b.toml")
     )
     assert a.version_id == b.version_id
-    z = load_model_version(write(tmp_path, "[effects.sensor_drift]\noffset_m = 0.0\n", "z.toml"))
-    nz = load_model_version(write(tmp_path, "[effects.sensor_drift]\noffset_m = -0.0\n", "nz.toml"))
+    z = load_model_version(write(tmp_path, "[effects.sensor_drift]\ndrift_m_s = 0.0\n", "z.toml"))
+    nz = load_model_version(write(tmp_path, "[effects.sensor_drift]\ndrift_m_s = -0.0\n", "nz.toml"))
     assert z.version_id == nz.version_id

@@ -182,19 +182,20 @@ class SpeedError(Effect):
 @register
 @dataclass(frozen=True)
 class SensorDrift(Effect):
-    """A laser baseline offset and a linear drift, from the train's entry."""
+    """A laser's linear drift, from the train's entry (the constant part is the base model's
+    ``offset_m``)."""
 
     name = "sensor_drift"
     category = "measurement"
-    params = (
-        Param("offset_m", "m", 0.0, (-1e-3, 1e-3), 0.0, "offset at the train's entry"),
-        Param("drift_m_s", "m/s", 0.0, (-1e-4, 1e-4), 0.0, "drift rate"),
+    params = (Param("drift_m_s", "m/s", 0.0, (-1e-4, 1e-4), 0.0, "drift rate"),)
+    summary = "laser drift (w += drift t, t from the train's entry)"
+    signature = (
+        "a straight line through the record from the train's entry, visible in the before and "
+        "after windows"
     )
-    summary = "laser baseline offset and linear drift (w += offset + drift t)"
-    signature = "a straight line under the whole record, visible in the before and after windows"
 
     def output(self, t_s: np.ndarray, w_m: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
-        return w_m + (p["offset_m"] + p["drift_m_s"] * t_s)[None, :]
+        return w_m + (p["drift_m_s"] * t_s)[None, :]
 
 
 @register
