@@ -22,7 +22,10 @@ import scipy.optimize
 from pipeline.calibration.identifiability import Verdict, identifiability
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.calibration.space import ParameterSpace
+from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.model import FAST, Model
+from pipeline.physics.trains import APPROACH_M
+from pipeline.signal.free_vibration import free_vibration
 from pipeline.signal.passage import PassageRecord
 
 METHODS = ("global", "local")
@@ -193,6 +196,7 @@ def _search(
     seed: int,
     de_options: Mapping[str, object] | None,
     polish_start: bool = False,
+    extra_starts: Sequence[np.ndarray] = (),
 ):
     nfev = 0
     if method == "global":
@@ -209,13 +213,16 @@ def _search(
         )
         nfev += de.nfev
         starts = [de.x]
-        if polish_start and not np.allclose(de.x, x0):
+        if polish_start:
             starts.append(np.clip(x0, 0.0, 1.0))
     else:
         starts = [x0]
     # the start (a parent's optimum) is polished too: the search's best on the decimated record
-    # can lie in another basin, and a calibration should never end worse than where it began
-    fits = [_least_squares(fun_fast, x) for x in starts]
+    # can lie in another basin, and a calibration should never end worse than where it began;
+    # so is each extra start (the EI of the record's own free vibration)
+    starts += [np.clip(x, 0.0, 1.0) for x in extra_starts]
+    unique = [x for i, x in enumerate(starts) if not any(np.allclose(x, y) for y in starts[:i])]
+    fits = [_least_squares(fun_fast, x) for x in unique]
     nfev += sum(f.nfev for f in fits)
     res = min(fits, key=lambda f: f.cost)
     if fun_exact is not None:
@@ -301,6 +308,7 @@ def calibrate(
     coarse = _Residual([model.with_truncation(FAST)], [_decimated(record)], space, assign)
     exact = _Residual([model], [record], space, assign)
     x0 = space.to_unit([start[k] for k in space.keys])
+    anchored = anchored_start(model, record, start, space)
     res, nfev = _search(
         coarse,
         fast,
@@ -310,6 +318,7 @@ def calibrate(
         seed,
         de_options,
         polish_start=bool(start_values),
+        extra_starts=[space.to_unit([anchored[k] for k in space.keys])] if anchored else [],
     )
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
@@ -384,6 +393,34 @@ def evaluate(
         2,
         notes=list(model.notes),
     )
+
+
+def anchored_start(
+    model: Model, record: PassageRecord, start: Mapping[str, float], space: ParameterSpace
+) -> dict[str, float] | None:
+    """``start`` with EI moved to match the first-mode frequency of the record's own free
+    vibration (:mod:`pipeline.signal.free_vibration`), when EI is searched and the record has
+    a ringing tail; else ``None``.
+
+    The tail starts once the last axle has left the span at up to 10 % below the model's speed.
+    """
+    key = "base.EI_Nm2"
+    if key not in space.keys:
+        return None
+    lc = model.load_case(dict(start))
+    span = model.case.span_m
+    t_from = start["base.t_entry_s"] + (lc.forces().length_m + span + APPROACH_M) / (
+        0.9 * lc.speed_m_s
+    )
+    f_model = float(natural_frequencies(model.system(dict(start)), 1)[0])
+    tail = free_vibration(record, t_from + 0.1, f_model)
+    if tail is None:
+        return None
+    anchored = dict(start)
+    j = space.keys.index(key)
+    ei = start[key] * (tail.f_Hz / f_model) ** 2
+    anchored[key] = float(np.clip(ei, space.lower[j], space.upper[j]))
+    return anchored
 
 
 def _start_and_space(

@@ -9,6 +9,7 @@ import numpy as np
 import scipy.stats
 
 from pipeline.calibration.fit import Calibration, calibrate
+from pipeline.calibration.profile import profile_start
 from pipeline.diagnosis.ranking import Candidate, scan
 from pipeline.diagnosis.residual import (
     Band,
@@ -39,10 +40,14 @@ COMPLETE_RATIO = 1.5
 #: residue, and some stand-in always finds a "significant" share of it.
 PRACTICAL_FLOORS = 1.0
 
+#: Time-stepping candidates refitted at most (the library has two).
+N_TIME_VARYING = 4
+
 GLOBAL_RETRIES = 2
 """Far from the noise, when no local refit explains the record, the best-ranked candidates (at
-most this many) are refitted globally: the parent's values can sit in a local minimum of the new
-model (on an undamped bridge the free vibration's phase makes the misfit multimodal in EI)."""
+most this many, plus every candidate with a profiled parameter) are refitted globally: the
+parent's values can sit in a local minimum of the new model (on an undamped bridge the free
+vibration's phase makes the misfit multimodal in EI, a speed error in the speed)."""
 
 
 @dataclass
@@ -97,6 +102,38 @@ def nested_start(child: Model, effect: str, values: dict[str, float]) -> dict[st
         if math.isfinite(p.neutral) and lo <= p.neutral <= hi:
             start[key] = p.neutral
     return start
+
+
+def _profiled(effect: str) -> bool:
+    return any(p.profile_step > 0 for p in get_effect(effect).params)
+
+
+def global_refit(
+    model: Model, effect: str, record: PassageRecord, values: dict[str, float], seed: int
+) -> Calibration:
+    """A refit with ``effect`` added that does not rely on the parent's basin: a profile scan
+    over the effect's multimodal parameter (one that declares ``profile_step``), else a
+    differential evolution, each followed by a local search."""
+    child = model.with_effect(effect)
+    start = nested_start(child, effect, values)
+    # the profile's other parameters start from the model's EI, not the parent's (biased by
+    # what was missing)
+    start["base.EI_Nm2"] = child.values()["base.EI_Nm2"]
+    steps = {f"{effect}.{p.name}": p.profile_step for p in get_effect(effect).params}
+    steps = {k: v for k, v in steps.items() if v > 0 and k in child.values()}
+    method = "global"
+    for key, step in steps.items():
+        start = profile_start(child, record, key, step, start)
+        method = "local"
+    return calibrate(
+        child,
+        record,
+        method=method,
+        identify=False,
+        start_values=start,
+        seed=seed,
+        exact_polish=False,
+    )
 
 
 def _whitened_chi2(whiten: Whitener, residual_m: np.ndarray) -> float:
@@ -168,10 +205,13 @@ def diagnose(
     promising = [c for c in candidates if c.p_value < REFIT_P]
     if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
         promising = candidates  # far from the noise: refit the best few whatever their scores
-    # a time-stepping refit costs a minute: only the best-ranked time-varying candidate
+    # every promising time-stepping candidate is refitted too (a few seconds each): ranking
+    # them by their score alone left a missing train mass behind a sprung-body stand-in
     varying = [c for c in promising if get_effect(c.effect).time_varying]
-    chosen = [c for c in promising if not get_effect(c.effect).time_varying][:n_refit]
-    chosen += varying[:1]
+    fixed = [c for c in promising if not get_effect(c.effect).time_varying]
+    # a multimodal effect's linearised score says little about what its refit will find
+    chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
+    chosen += varying[:N_TIME_VARYING]
     excess = calibration.error - calibration.noise_floor
 
     def judge(cand: Candidate, refit: Calibration) -> None:
@@ -215,9 +255,11 @@ def diagnose(
     for cand in chosen:
         judge(cand, refit_with(cand, "local"))
     if best is None and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
-        retry = [c for c in chosen if not get_effect(c.effect).time_varying]
-        for cand in retry[:GLOBAL_RETRIES]:
-            wide = refit_with(cand, "global")
+        fixed = [c for c in chosen if not get_effect(c.effect).time_varying]
+        profiled = [c for c in fixed if _profiled(c.effect)]
+        retry = profiled + [c for c in fixed if c not in profiled][:GLOBAL_RETRIES]
+        for cand in retry:
+            wide = global_refit(model, cand.effect, record, values, seed)
             if wide.error < cand.refit_error:
                 judge(cand, wide)
     refitted = [c for c in candidates if math.isfinite(c.bic_drop)]

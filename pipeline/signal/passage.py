@@ -133,12 +133,30 @@ def passage_record(
             coef[0, j] = w[rows, j].mean()
             coef[1, j] = np.nan
     wb = coef[0]
-    noise = float(np.nanstd(wb[quiet]))
+    noise = _quiet_noise(wb[quiet])
     if not noise > 0:
         raise PassageError("the quiet record has no noise at all: is the laser reading?")
-    if np.nanmax(np.abs(wb[quiet])) > 8 * noise:
+    if np.nanmax(np.abs(wb[quiet] - np.nanmedian(wb[quiet]))) > 8 * noise + _trend(wb[quiet]):
         raise PassageError("the quiet record at the window's start is not quiet (a train?)")
     return PassageRecord((t - t[0]) / 1e9, wb, coef[1], fs, int(t[0]), quiet, noise, float(x_m[0]))
+
+
+def _quiet_fit(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    i = np.flatnonzero(np.isfinite(w))
+    return i, np.polyval(np.polyfit(i, w[i], 1), i) if len(i) > 2 else w[i]
+
+
+def _quiet_noise(w: np.ndarray) -> float:
+    """Standard deviation (m) of the quiet record about its straight line: a laser drifting
+    while the bridge is at rest is a signal (``sensor_drift``), not noise."""
+    i, line = _quiet_fit(w)
+    return float(np.std(w[i] - line)) if len(i) > 2 else float(np.nanstd(w))
+
+
+def _trend(w: np.ndarray) -> float:
+    """How far (m) the quiet record's straight line moves over it."""
+    _, line = _quiet_fit(w)
+    return float(np.ptp(line)) if len(line) else 0.0
 
 
 def campaign_record(campaign, passage_id: str) -> PassageRecord:

@@ -55,6 +55,10 @@ class Param:
         Value at which the effect vanishes (may be ``inf``, e.g. a rigid layer).
     description : str
         One line for ``ballast effects``.
+    profile_step : float
+        When positive, the misfit is multimodal in this parameter with basins about this wide
+        (in its unit): a refit far from the noise scans it on a grid of this step
+        (:mod:`pipeline.calibration.profile`) before its local search.
     """
 
     name: str
@@ -63,6 +67,7 @@ class Param:
     bounds: tuple[float, float]
     neutral: float
     description: str = ""
+    profile_step: float = 0.0
 
     def __post_init__(self) -> None:
         lo, hi = self.bounds

@@ -168,7 +168,18 @@ class SpeedError(Effect):
 
     name = "speed_error"
     category = "measurement"
-    params = (Param("speed_factor", "1", 1.0, (0.8, 1.2), 1.0, "true / manifest speed"),)
+    params = (
+        Param(
+            "speed_factor",
+            "1",
+            1.0,
+            (0.8, 1.2),
+            1.0,
+            "true / manifest speed",
+            # a 1.6 % error moves the tail of a 200 m train by a first-mode period
+            profile_step=0.005,
+        ),
+    )
     summary = "the true speed differs from the manifest's (neutral 1)"
     signature = (
         "stretches or compresses the record in time, so the error grows along the train "
