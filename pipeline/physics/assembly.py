@@ -9,7 +9,9 @@ discretized on one grid for both beams as nodal equations (each equation per uni
 multiplied by h): lumped masses ``m h``, stiffness ``EI h D4`` and a layer block
 ``h [[+k, -k], [-k, +k]]`` that is positive semi-definite.  A point force enters its nodes as
 a force (per unit length: ``P / h``).  Without a layer the track is rigidly bonded to the
-bridge: one beam with the summed mass and bending stiffness.
+bridge: one beam with the summed mass and bending stiffness.  With a layer the track rests on
+the deck's ends (its end displacements are the bridge's support displacements, pinned in
+rotation), as it does with a rigid layer: with elastic bearings it settles with them.
 """
 
 from __future__ import annotations
@@ -102,7 +104,8 @@ class System:
         For every grid node 0..N the bridge degree of freedom, or -1 where it is fixed.
     load_dofs : numpy.ndarray
         For every grid node the degree of freedom the train loads (the track when there is a
-        layer, else the bridge), or -1.
+        layer, else the bridge), or -1 where it is fixed.  At the supports the track's and the
+        bridge's degrees of freedom are the same.
     notes : dict
         Derived values worth reporting (Rayleigh coefficients, spacing used).
     """
@@ -191,7 +194,21 @@ def assemble(spec: StructureSpec) -> System:
     """Assemble M, C and K for a structure spec.
 
     Bridge degrees of freedom come first (interior nodes, plus the supports when the bearings
-    are elastic), then the track's interior nodes when there is a layer.
+    are elastic), then the track's interior nodes when there is a layer.  The track's end nodes
+    are the bridge's supports (fixed, or the bearings' degrees of freedom), so the rail rests on
+    the deck's ends there, carries half a cell of its mass onto them and passes the load on the
+    support node to the bearing; the layer, whose compression is zero at those nodes, couples
+    the interior nodes.  The stiffness stays a sum of positive semi-definite forms.
+
+    Parameters
+    ----------
+    spec : StructureSpec
+        The structure.
+
+    Returns
+    -------
+    System
+        The matrices (kg, N s/m, N/m) and the degree-of-freedom maps.
     """
     grid = spec.grid
     bridge = spec.bridge
@@ -228,23 +245,34 @@ def assemble(spec: StructureSpec) -> System:
         return System(mb, cb, kb, grid, bridge_dofs, bridge_dofs.copy(), notes)
 
     assert spec.track is not None
-    mr, kr = beam_matrices(grid, spec.track)
-    nb, nr = kb.shape[0], kr.shape[0]
+    # The rail rests on the deck's ends: its end nodes are the bridge's support degrees of
+    # freedom (free with elastic bearings, fixed with rigid ones), its interior nodes its own.
+    # There the layer's compression is zero by construction, so it couples the interior only,
+    # and the approach ramp's share of each axle loads the support node.
+    mr, kr = beam_matrices(grid, spec.track, free_supports=True)
+    nb, nr = kb.shape[0], grid.n_interior
+    track_dofs = np.empty(n_nodes, dtype=int)
+    track_dofs[[0, -1]] = bridge_dofs[[0, -1]]
+    track_dofs[1:-1] = nb + np.arange(nr)
+    n = nb + nr
+    track = _selection(track_dofs, n)  # (n, N + 1): grid nodes -> degrees of freedom
     couple = np.zeros((nb, nr))
-    inner = np.flatnonzero(bridge_dofs[1:-1] >= 0)
-    couple[bridge_dofs[1:-1][inner], np.arange(nr)] = grid.h
+    couple[bridge_dofs[1:-1], np.arange(nr)] = grid.h
     layer_b = np.diag(couple.sum(axis=1))
     layer_r = np.eye(nr) * grid.h
 
     def layer(value: float) -> np.ndarray:
         return value * np.block([[layer_b, -couple], [-couple.T, layer_r]])
 
-    z = np.zeros((nb, nr))
-    m = np.block([[mb, z], [z.T, mr]])
-    k = np.block([[kb, z], [z.T, kr]]) + layer(spec.layer_kf_Pa)
-    c = np.block([[cb, z], [z.T, np.zeros((nr, nr))]]) + layer(spec.layer_cf_Pas)
-    load_dofs = np.full(n_nodes, -1)
-    load_dofs[1:-1] = nb + np.arange(nr)
+    def embed(block: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, n))
+        out[:nb, :nb] = block
+        return out
+
+    m = embed(mb) + track @ mr @ track.T
+    k = embed(kb) + track @ kr @ track.T + layer(spec.layer_kf_Pa)
+    c = embed(cb) + layer(spec.layer_cf_Pas)
+    load_dofs = track_dofs
     return System(m, c, k, grid, bridge_dofs, load_dofs, notes)
 
 
