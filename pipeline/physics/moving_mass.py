@@ -15,9 +15,15 @@ point ``j`` at ``x_j = v t - offset_j`` carries
 
 The coupled equations are integrated with Newmark's average acceleration (unconditionally
 stable, second order, no numerical damping; Newmark 1959), with the matrices re-formed at every
-step.  The shapes that load and read the grid are the hat-interpolated sine vectors, exactly as
-the LTI path loads its nodes; their slope and curvature in the convective terms are those of
-the continuous sines.
+step, at steps of at most :data:`MAX_STEP_S` (a record's sample interval is divided).  The
+shapes that load and read the grid are the hat-interpolated sine vectors, exactly as the LTI
+path loads its nodes; their slope and curvature in the convective terms are those of the
+continuous sines.
+
+The static wavenumbers carry a share of the contact point's motion too: their quasi-static
+deflection under the weights moves with the loads, and its curvature (a tenth of ``w''`` under
+a load at midspan lies beyond the fourth wavenumber) enters the unsprung masses' convective
+acceleration.  :func:`_static_contact_motion` adds it (issue 13; docs/physics.md).
 """
 
 from __future__ import annotations
@@ -76,6 +82,60 @@ def _hat_shapes(s: np.ndarray, x: np.ndarray, h: float) -> np.ndarray:
     return np.where(on[..., None], (1 - frac) * padded[i] + frac * padded[i + 1], 0.0)
 
 
+MAX_STEP_S = 2.5e-4
+"""Longest Newmark step (s).  The average-acceleration rule lengthens a period by
+``(omega dt)^2 / 12``; with the train's whole mass riding an undamped bridge, the bridge rings
+near resonance for the whole passage, and at 1 ms that phase error reached 18 um at midspan by
+the end of a 7.6 s record (issue 13).  A quarter of the step leaves a sixteenth of it, for
+about 3.7 times the run time (docs/physics.md); pass ``max_step_s`` to trade back."""
+
+
+def _static_kernel(
+    k_b: np.ndarray, stat: np.ndarray, load_beam: int, n_iv: int, span: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The static modes' kernels at ``s`` from ``-2 L`` to ``2 L`` every ``h / 8`` (m), rows
+    ``sum_n c_n (cos(k_n s) / 2, k_n sin(k_n s), 2 k_n^2 cos(k_n s))`` with the compliances
+    ``c_n = (2/N) / K_n`` (m/N); see :func:`_static_contact_motion`."""
+    s = np.linspace(-2.0 * span, 2.0 * span, 32 * n_iv + 1)
+    if len(stat) == 0:
+        return s, np.zeros((3, len(s)))
+    kst = np.pi * (stat + 1) / span
+    c_n = (2.0 / n_iv) * np.linalg.inv(k_b[stat])[:, load_beam, load_beam]
+    cos, sin = np.cos(np.outer(s, kst)), np.sin(np.outer(s, kst))
+    return s, np.stack([cos @ (c_n / 2), sin @ (c_n * kst), cos @ (2 * c_n * kst**2)])
+
+
+def _static_contact_motion(
+    x: np.ndarray, on: np.ndarray, p: np.ndarray, v: float, table: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Displacement (m), velocity (m/s) and acceleration (m/s^2), up, ``(T, n_loads)`` each, of
+    every contact point from the static modes under the weights.
+
+    They deflect by ``w_j = -sum_k G_s(x_j, x_k) P_k``, ``G_s(a, b) = sum_n c_n sin(k_n a)
+    sin(k_n b) = sum_n c_n (cos(k_n (a - b)) - cos(k_n (a + b))) / 2``; all loads move at ``v``,
+    so only ``a + b`` moves and ``dw_j/dt = -v sum_k P_k sum_n c_n k_n sin(k_n (x_j + x_k))``,
+    ``d^2 w_j/dt^2 = -v^2 sum_k P_k sum_n 2 c_n k_n^2 cos(k_n (x_j + x_k))``.  The static
+    modes' share of the inertia and suspension forces is left out (second order).
+    """
+    s_tab, g_tab = table
+    plus = _uniform_lookup(s_tab, g_tab, x[..., :, None] + x[..., None, :])
+    minus = _uniform_lookup(s_tab, g_tab[:1], x[..., :, None] - x[..., None, :])[0]
+    pon = p * on
+    w = -np.einsum("tjk,tk->tj", minus - plus[0], pon)
+    wd = -v * np.einsum("tjk,tk->tj", plus[1], pon)
+    a = -v * v * np.einsum("tjk,tk->tj", plus[2], pon)
+    return w * on, wd * on, a * on
+
+
+def _uniform_lookup(s_tab: np.ndarray, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``rows`` (tabulated on the uniform ``s_tab``) interpolated linearly at ``s`` (clipped to
+    the table), ``(len(rows),) + s.shape``."""
+    u = np.clip((s - s_tab[0]) / (s_tab[1] - s_tab[0]), 0.0, len(s_tab) - 1.000001)
+    i = u.astype(np.intp)
+    frac = u - i
+    return rows[:, i] * (1.0 - frac) + rows[:, i + 1] * frac
+
+
 CHUNK_STEPS = 1000
 """Steps whose matrices are formed together (memory ~ CHUNK_STEPS * n_loads * n_modes)."""
 
@@ -89,6 +149,7 @@ def simulate_time_varying(
     x_out_m: np.ndarray,
     *,
     f_dyn_Hz: float = 200.0,
+    max_step_s: float = MAX_STEP_S,
 ) -> np.ndarray:
     """Bridge deflection (m, up) at ``x_out_m`` with masses and bodies moving with the loads.
 
@@ -109,6 +170,8 @@ def simulate_time_varying(
         Output positions along the span (m).
     f_dyn_Hz : float
         Wavenumbers whose lowest frequency is below this are integrated; the rest are static.
+    max_step_s : float
+        Longest integration step (s); each interval of ``t_rel_s`` is divided into equal steps.
 
     Notes
     -----
@@ -160,10 +223,13 @@ def simulate_time_varying(
     v = speed_m_s
     kn = (np.pi * np.arange(1, n_iv) / span)[dyn]  # wavenumbers (1/m) of the dynamic modes
     s_dyn = s[:, dyn]
+    table = _static_kernel(k_b, stat, load_beam, n_iv, span)
 
-    t = np.asarray(t_rel_s, float)
+    t_out = np.asarray(t_rel_s, float)
+    sub = max(1, math.ceil((t_out[1] - t_out[0]) / max_step_s - 1e-9))
+    dt = float(t_out[1] - t_out[0]) / sub
+    t = t_out[0] + dt * np.arange((len(t_out) - 1) * sub + 1)
     nt = len(t)
-    dt = float(t[1] - t[0])
     beta, gamma = 0.25, 0.5
     a0, a1 = 1 / (beta * dt**2), gamma / (beta * dt)
     cx = (a0, 1 / (beta * dt), 1 / (2 * beta) - 1)  # X = M-weighted combination of (u, v, a)
@@ -193,6 +259,16 @@ def simulate_time_varying(
         psi1 = np.where(on[..., None], norm * kn * np.cos(ang), 0.0)
         psi2 = np.where(on[..., None], -norm * kn**2 * np.sin(ang), 0.0)
         return psi, psi1, psi2, on
+
+    def weights(tk: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Contact forces (N, up, ``(T, n_loads)``) of the weights and of the unsprung masses
+        riding the static modes' quasi-static deflection, and the suspension forces (N, up on
+        the bodies, ``(T, n_bodies)``) that deflection gives."""
+        w_s, wd_s, a_s = _static_contact_motion(v * tk[:, None] - offsets, on, p, v, table)
+        g_z = k_s * w_s[:, bodies] + c_s * wd_s[:, bodies]
+        fc = -(p + m_un * a_s) * on
+        fc[:, bodies] -= g_z
+        return fc, g_z
 
     def transitions(tk: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each step's affine map ``state' = phi @ state + f`` into the times ``tk``, and the
@@ -229,11 +305,12 @@ def simulate_time_varying(
             rz[:, diag, iz[c]] += cx[c] * m_sp + cy[c] * cs
         rq[:, lr] -= b_l @ (rz / dz[..., None])
         s_inv = np.linalg.inv(s_eff)
-        f_l = -np.einsum("tja,tj->ta", psi, p * on)
+        fc_w, g_z = weights(tk, on)
+        f_l = np.einsum("tja,tj->ta", psi, fc_w) - np.einsum("tai,ti->ta", b_l, g_z / dz)
         gq = s_inv @ rq
         fq = np.einsum("tia,ta->ti", s_inv[:, :, lr], f_l)
         d_new = np.concatenate([gq, (rz - cz @ gq[:, lr]) / dz[..., None]], axis=1)
-        d_f = np.concatenate([fq, -np.einsum("tja,ta->tj", cz, fq[:, lr]) / dz], axis=1)
+        d_f = np.concatenate([fq, (g_z - np.einsum("tja,ta->tj", cz, fq[:, lr])) / dz], axis=1)
         phi = np.empty((n_c, n_state, n_state))
         f = np.empty((n_c, n_state))
         phi[:, sel[0]] = d_new
@@ -250,7 +327,7 @@ def simulate_time_varying(
     m0 = md.copy()
     m0[lr[:, None], lr] += np.swapaxes(psi0[0] * (m_un * on0[0])[:, None], 0, 1) @ psi0[0]
     rhs0 = np.zeros(nd)
-    rhs0[lr] = -(psi0[0].T @ (p * on0[0]))
+    rhs0[lr] = psi0[0].T @ weights(t[:1], on0)[0][0]
     state[iu[2]] = np.linalg.solve(m0, rhs0)  # at rest: the acceleration the loads give
     hist[0] = state
     # with nothing on the span the map is the structure's own: formed once
@@ -272,6 +349,8 @@ def simulate_time_varying(
             i = j - block * chunk_steps
             state = phi[i] @ state + f[i]
         hist[k] = state
+    hist, t = hist[::sub], t_out
+    nt = len(t)
     hist_q = np.stack([hist[:, col] for col in lu], axis=1)  # (nt, 3, n_dyn)
     hist_out = hist[:, iu[0][out_rows]]
     hist_z = np.stack([hist[:, iz[0]], hist[:, iz[1]]], axis=1)
@@ -291,7 +370,7 @@ def simulate_time_varying(
             wd_c = np.sum(psi * vq + v * psi1 * uq, axis=-1)
             a_c = np.sum(psi * aq + 2 * v * psi1 * vq + v * v * psi2 * uq, axis=-1)
             # contact forces (up, on the loaded beam): weight, unsprung inertia, suspension
-            fc = -p * on - m_un * on * a_c
+            fc = weights(t[sl], on)[0] - m_un * on * a_c
             onb = on[:, bodies]
             zb, zbd = hist_z[sl, 0], hist_z[sl, 1]
             fc[:, bodies] += onb * (k_s * (zb - w_c[:, bodies]) + c_s * (zbd - wd_c[:, bodies]))

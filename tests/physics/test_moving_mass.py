@@ -21,8 +21,15 @@ def setup(effects=("bridge_damping",)):
 
 def run(m, v, lc, riders, dt, t_end=4.0):
     t = np.arange(0.0, t_end, dt)
+    # Newmark at the step given (the path divides a record's step to MAX_STEP_S by default)
     return t, simulate_time_varying(
-        m.system(v), lc.forces(), lc.speed_m_s, t, riders, np.array([paper.MIDSPAN_M])
+        m.system(v),
+        lc.forces(),
+        lc.speed_m_s,
+        t,
+        riders,
+        np.array([paper.MIDSPAN_M]),
+        max_step_s=dt,
     )[0]
 
 
