@@ -95,16 +95,19 @@ def run_loop(
 
 def held_at_truth(model: Model, rc: ReferenceCase, cal: Calibration) -> dict[str, float]:
     """For every fitted parameter with a true value, the error of the same model calibrated
-    with that parameter held at it (the others free, from the free optimum)."""
+    with that parameter held at it, the others free: a local search from the true values (in
+    the true optimum's basin, wherever the free search ended)."""
     truth = rc.true_values
+    at_truth = dict(cal.values, **{k: truth[k] for k in cal.fitted if k in truth})
     out = {}
     for key in cal.fitted:
         if key not in truth:
             continue
-        held = dict(cal.values, **{key: truth[key]})
         owner, name = key.split(".", 1)
         fixed = model_with_held(model, owner, name, truth[key])
-        out[key] = calibrate(fixed, rc.record, identify=False, start_values=held).error
+        out[key] = calibrate(
+            fixed, rc.record, method="local", identify=False, start_values=at_truth
+        ).error
     return out
 
 
