@@ -135,11 +135,16 @@ def _curvature(res, space: ParameterSpace, ratio: float) -> tuple[np.ndarray, np
     info = jac.T @ jac
     with np.errstate(divide="ignore"):
         conditional = np.sqrt(s2 / np.diag(info)) * space.width
+    # a parameter the record does not move (on a bound where its column vanishes) is not
+    # determined, and leaves the others' covariance as it is
+    seen = np.diag(info) > 1e-12 * max(float(np.max(np.diag(info), initial=0.0)), 1e-300)
+    marginal = np.full(space.dim, np.inf)
     try:
-        cov = np.linalg.inv(info) * s2
+        cov = np.linalg.inv(info[np.ix_(seen, seen)]) * s2
     except np.linalg.LinAlgError:
-        return np.full(space.dim, np.inf), conditional
-    return np.sqrt(np.maximum(np.diag(cov), 0.0)) * space.width, conditional
+        return marginal, conditional
+    marginal[seen] = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return marginal * space.width, conditional
 
 
 def _bootstrap_std(
