@@ -38,13 +38,13 @@ def _sensitivity(
     """Sobol indices of one passage's fitted parameters, the model runs in chunked tasks."""
     from pipeline.calibration.sensitivity import Correlation, Peak, sobol_indices
     from pipeline.calibration.space import ParameterSpace
-    from pipeline.physics.model import FAST
+    from pipeline.physics.model import FAST, RECORD_KEYS
     from storage.passages import PassageJob, write_sensitivity
 
     s = open_store(store, _run_id(), campaign=campaign, passage=passage)
     job = PassageJob(s, campaign, passage, Path(model), run_id=_run_id())
     fixed = dict(job.latest_calibration() or {})
-    keys = [p.key for p in job.model.parameters if p.fit and p.key != "base.t_entry_s"]
+    keys = [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
     if not keys:
         return 0
     result = sobol_indices(

@@ -1,7 +1,7 @@
 """``ballast sensitivity CAMPAIGN_ID --passage ID --model MODEL.toml``: Sobol indices of the
-model's fitted parameters (all but the entry time) over their declared bounds, for the peak
-deflection and the Eq. 19 cosine with the measured record (the paper's Table 4 for a passage).
-Writes ``sensitivity`` rows and a bar figure."""
+model's fitted parameters (all but the record's entry time and offset) over their declared
+bounds, for the peak deflection and the Eq. 19 cosine with the measured record (the paper's
+Table 4 for a passage).  Writes ``sensitivity`` rows and a bar figure."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from ballast.commands.passages import PassageJob, write_sensitivity
 from ballast.output import InputError, add_store_argument, emit_json, progress_bar
 from pipeline.calibration.sensitivity import Correlation, Peak, sobol_indices
 from pipeline.calibration.space import ParameterSpace
-from pipeline.physics.model import FAST
+from pipeline.physics.model import FAST, RECORD_KEYS
 from pipeline.report.figures import plot_sobol
 from pipeline.signal.passage import PassageError
 from storage.delta import Store
@@ -54,16 +54,18 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 def sensitivity_stage(
     job: PassageJob, *, n: int = 256, seed: int = 0, workers: int | None = None
 ) -> dict:
-    """Sobol indices of a passage's fitted parameters (all but the entry time) at its latest
-    calibration; writes ``sensitivity`` rows and the bar figure; returns the ``ballast
-    sensitivity --json`` object."""
+    """Sobol indices of a passage's fitted parameters (all but the record's entry time and
+    offset) at its latest calibration; writes ``sensitivity`` rows and the bar figure; returns
+    the ``ballast sensitivity --json`` object."""
     values = job.latest_calibration()
     fixed = dict(values or {})
     if values is None:
         fixed["base.t_entry_s"] = job.record.entry_guess_s() - 0.15
-    keys = [p.key for p in job.model.parameters if p.fit and p.key != "base.t_entry_s"]
+    keys = [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
     if not keys:
-        raise InputError(f"{job.version.spec.path}: no fitted parameter other than the entry time")
+        raise InputError(
+            f"{job.version.spec.path}: no fitted parameter other than the entry time and offset"
+        )
     space = ParameterSpace.from_model(job.model, keys)
     runs = n * (2 * space.dim + 2)
     with progress_bar(runs, f"Sobol, {runs} runs") as bar:

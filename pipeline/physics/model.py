@@ -162,6 +162,9 @@ def base_params(case: BridgeCase) -> tuple[Param, ...]:
 
 
 BASE_FIT_DEFAULTS = {"EI_Nm2": False, "t_entry_s": True, "offset_m": True}
+#: The record's own parameters (where its time and its zero are): fitted, but a sensitivity
+#: study of the model holds them at their calibrated values.
+RECORD_KEYS = ("base.t_entry_s", "base.offset_m")
 
 
 def resolve_effect(effect: str | type[Effect] | Effect) -> type[Effect]:
