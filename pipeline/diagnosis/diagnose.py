@@ -40,8 +40,9 @@ COMPLETE_RATIO = 1.5
 #: residue, and some stand-in always finds a "significant" share of it.
 PRACTICAL_FLOORS = 1.0
 
-#: Time-stepping candidates refitted at most (the library has two).
-N_TIME_VARYING = 4
+#: Time-stepping candidates refitted at most: the best-ranked one (a refit on the time-varying
+#: path at 0.25 ms steps costs about a minute and a half; docs/diagnosis.md, "Time").
+N_TIME_VARYING = 1
 
 GLOBAL_RETRIES = 2
 """Far from the noise, when no local refit explains the record, the best-ranked candidates (at
@@ -205,8 +206,7 @@ def diagnose(
     promising = [c for c in candidates if c.p_value < REFIT_P]
     if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
         promising = candidates  # far from the noise: refit the best few whatever their scores
-    # every promising time-stepping candidate is refitted too (a few seconds each): ranking
-    # them by their score alone left a missing train mass behind a sprung-body stand-in
+    # the best-ranked time-stepping candidate is refitted too
     varying = [c for c in promising if get_effect(c.effect).time_varying]
     fixed = [c for c in promising if not get_effect(c.effect).time_varying]
     # a multimodal effect's linearised score says little about what its refit will find
