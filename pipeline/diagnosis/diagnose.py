@@ -40,8 +40,16 @@ COMPLETE_RATIO = 1.5
 #: residue, and some stand-in always finds a "significant" share of it.
 PRACTICAL_FLOORS = 1.0
 
-#: Time-stepping candidates refitted at most: the best-ranked one (a refit on the time-varying
-#: path at 0.25 ms steps costs about a minute and a half; docs/diagnosis.md, "Time").
+#: Near the noise (below COMPLETE_RATIO) a candidate is refitted only when its linearised step
+#: explains at least this share of PRACTICAL_FLOORS: the refit's gain is then close to the
+#: linearised one, and a candidate that cannot reach the practical rule need not be refitted
+#: (on a time-stepping parent each refit costs a minute).
+LINEAR_MARGIN = 0.5
+
+#: Time-stepping candidates refitted at most: the best-ranked one, and only when no
+#: time-invariant candidate's refit has reached COMPLETE_RATIO times the noise floor (a refit
+#: on the time-varying path at 0.25 ms steps costs about a hundred runs of half a second;
+#: docs/diagnosis.md, "Time").
 N_TIME_VARYING = 1
 
 GLOBAL_RETRIES = 2
@@ -103,6 +111,13 @@ def nested_start(child: Model, effect: str, values: dict[str, float]) -> dict[st
         if math.isfinite(p.neutral) and lo <= p.neutral <= hi:
             start[key] = p.neutral
     return start
+
+
+def _may_be_practical(cand: Candidate, calibration: Calibration) -> bool:
+    """Whether the candidate's linearised step (:func:`pipeline.diagnosis.ranking.scan`)
+    explains at least ``LINEAR_MARGIN`` of what the practical rule asks."""
+    floors = explained_floors(calibration.error, cand.expected_error, calibration.noise_floor)
+    return floors >= LINEAR_MARGIN * PRACTICAL_FLOORS
 
 
 def _profiled(effect: str) -> bool:
@@ -204,14 +219,16 @@ def diagnose(
     n_eff = max(len(residual) - 1, 1)
     best: tuple[float, Candidate, Calibration] | None = None
     promising = [c for c in candidates if c.p_value < REFIT_P]
-    if not promising and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
-        promising = candidates  # far from the noise: refit the best few whatever their scores
+    if calibration.error > COMPLETE_RATIO * calibration.noise_floor:
+        promising = promising or candidates  # far from the noise: the best few, whatever
+    else:
+        # near the noise the steps are small and the linearised one predicts the refit
+        promising = [c for c in promising if _may_be_practical(c, calibration)]
     # the best-ranked time-stepping candidate is refitted too
     varying = [c for c in promising if get_effect(c.effect).time_varying]
     fixed = [c for c in promising if not get_effect(c.effect).time_varying]
     # a multimodal effect's linearised score says little about what its refit will find
     chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
-    chosen += varying[:N_TIME_VARYING]
     excess = calibration.error - calibration.noise_floor
 
     def judge(cand: Candidate, refit: Calibration) -> None:
@@ -262,6 +279,12 @@ def diagnose(
             wide = global_refit(model, cand.effect, record, values, seed)
             if wide.error < cand.refit_error:
                 judge(cand, wide)
+    # a time-stepping refit costs a hundred runs of a second each: only when no time-invariant
+    # effect has brought the record to the noise
+    complete = COMPLETE_RATIO * calibration.noise_floor
+    if best is None or best[2].error > complete:
+        for cand in varying[:N_TIME_VARYING]:
+            judge(cand, refit_with(cand, "local"))
     refitted = [c for c in candidates if math.isfinite(c.bic_drop)]
     rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
     candidates = sorted(refitted, key=lambda c: -c.bic_drop) + rest

@@ -117,6 +117,24 @@ def _static_contact_motion(
     ``d^2 w_j/dt^2 = -v^2 sum_k P_k sum_n 2 c_n k_n^2 cos(k_n (x_j + x_k))``.  The static
     modes' share of the inertia and suspension forces is left out (second order).
     """
+    out = np.zeros((3, *x.shape))
+    for b in range(0, len(x), CONTACT_BLOCK):
+        rows = slice(b, b + CONTACT_BLOCK)
+        act = np.flatnonzero(on[rows].any(axis=0))  # a load off the span adds nothing
+        if act.size:
+            xa, ona = x[rows][:, act], on[rows][:, act]
+            out[:, rows, act] = _pair_sums(xa, ona, p[act], v, table)
+    return out[0], out[1], out[2]
+
+
+#: Steps whose contact motion is formed together, over the loads on the span in them.
+CONTACT_BLOCK = 256
+
+
+def _pair_sums(
+    x: np.ndarray, on: np.ndarray, p: np.ndarray, v: float, table: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """``(3, T, n_loads)``: the sums of :func:`_static_contact_motion` over the given loads."""
     s_tab, g_tab = table
     plus = _uniform_lookup(s_tab, g_tab, x[..., :, None] + x[..., None, :])
     minus = _uniform_lookup(s_tab, g_tab[:1], x[..., :, None] - x[..., None, :])[0]
@@ -124,7 +142,7 @@ def _static_contact_motion(
     w = -np.einsum("tjk,tk->tj", minus - plus[0], pon)
     wd = -v * np.einsum("tjk,tk->tj", plus[1], pon)
     a = -v * v * np.einsum("tjk,tk->tj", plus[2], pon)
-    return w * on, wd * on, a * on
+    return np.stack([w * on, wd * on, a * on])
 
 
 def _uniform_lookup(s_tab: np.ndarray, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -134,6 +152,25 @@ def _uniform_lookup(s_tab: np.ndarray, rows: np.ndarray, s: np.ndarray) -> np.nd
     i = u.astype(np.intp)
     frac = u - i
     return rows[:, i] * (1.0 - frac) + rows[:, i + 1] * frac
+
+
+#: Steps off the span advanced together by the powers of the structure's own map.
+OFF_BLOCK = 256
+
+
+def _powers(phi: np.ndarray, n: int) -> np.ndarray:
+    """``(n, m, m)``: ``phi``, ``phi^2``, ..., ``phi^n``."""
+    out = np.empty((n, *phi.shape))
+    out[0] = phi
+    for i in range(1, n):
+        out[i] = phi @ out[i - 1]
+    return out
+
+
+def _run_length(where: np.ndarray, k: int) -> int:
+    """Steps from ``k`` on with nothing on the span (``where < 0``)."""
+    ahead = np.flatnonzero(where[k : k + OFF_BLOCK] >= 0)
+    return int(ahead[0]) if ahead.size else OFF_BLOCK
 
 
 CHUNK_STEPS = 1000
@@ -337,18 +374,25 @@ def simulate_time_varying(
     where = np.full(nt, -1)
     where[loaded] = np.arange(len(loaded))
     chunk_steps = max(16, int(4e6 // n_state**2))
+    powers = _powers(phi_off, OFF_BLOCK)
     block, phi, f = -1, None, None
-    for k in range(1, nt):
+    k = 1
+    while k < nt:
         j = where[k]
         if j < 0:
-            state = phi_off @ state
-        else:
-            if j // chunk_steps != block:
-                block = j // chunk_steps
-                phi, f, _ = transitions(t[loaded[block * chunk_steps : (block + 1) * chunk_steps]])
-            i = j - block * chunk_steps
-            state = phi[i] @ state + f[i]
+            # off the span: the structure's own map, many steps at once by its powers
+            m = min(OFF_BLOCK, nt - k, _run_length(where, k))
+            hist[k : k + m] = powers[:m] @ state
+            state = hist[k + m - 1]
+            k += m
+            continue
+        if j // chunk_steps != block:
+            block = j // chunk_steps
+            phi, f, _ = transitions(t[loaded[block * chunk_steps : (block + 1) * chunk_steps]])
+        i = j - block * chunk_steps
+        state = phi[i] @ state + f[i]
         hist[k] = state
+        k += 1
     hist, t = hist[::sub], t_out
     nt = len(t)
     hist_q = np.stack([hist[:, col] for col in lu], axis=1)  # (nt, 3, n_dyn)

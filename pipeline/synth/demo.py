@@ -34,9 +34,7 @@ DEMO_PASSAGES = (
         fmt="csv",
         effects=(DAMPING, ("load_scale", {"scale": 1.08})),
     ),
-    PassageSpec(
-        "P3", 120.0, effects=(DAMPING, ("sensor_drift", {"drift_m_s": 2.5e-6}))
-    ),
+    PassageSpec("P3", 120.0, effects=(DAMPING, ("sensor_drift", {"drift_m_s": 2.5e-6}))),
 )
 
 #: The base model every passage starts from: EI from beam updating, refined by the fit (the

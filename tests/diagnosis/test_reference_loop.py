@@ -8,15 +8,19 @@ the product's (:func:`pipeline.diagnosis.loop.diagnose_until_done`) from the bas
 calibration is checked against the same model with one parameter held at its true value: a
 search that reaches its optimum is never worse.
 
-The default suite runs four cases without the time-stepping candidates (a minute or so each on
-2 cores); ``-m slow`` runs every case with the full library.
+The default suite runs four cases (a minute or so each on 2 cores): three without the
+time-stepping candidates, the drift record with them; ``-m slow`` runs every case with the full
+library.
 """
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from pipeline.diagnosis.diagnose import COMPLETE_RATIO
+from pipeline.physics.effects import get_effect
 from tests.diagnosis.reference import HELD_RTOL, held_at_truth, load_case, run_loop
 
 #: case -> the effect hidden in it
@@ -31,7 +35,8 @@ SINGLE = {
     "train_mass": "train_mass",
     "sprung": "vehicle_suspension",
 }
-FAST = ["damping_2", "speed_low_3", "drift"]
+#: the default suite's cases without the time-stepping candidates (``drift`` runs with them)
+FAST = ["damping_2", "speed_low_3"]
 NONE_SEEDS = [f"none_s{k:02d}" for k in range(20)]
 
 
@@ -60,6 +65,21 @@ def check_single(name: str, tmp_path, time_varying: bool) -> None:
 @pytest.mark.parametrize("name", FAST)
 def test_hidden_effect_found_on_a_reference_record(name, tmp_path):
     check_single(name, tmp_path, time_varying=False)
+
+
+def test_time_stepping_refit_skipped_when_a_time_invariant_effect_explains(tmp_path):
+    """The drift record with the full library: `sensor_drift` reaches the noise, so the
+    time-stepping candidates are scanned but not refitted (each refit costs a minute), and the
+    loop ends as without them."""
+    rc = load_case("drift")
+    rounds = run_loop(rc, tmp_path, max_rounds=2)
+    assert verdicts(rounds) == ["sensor_drift", "none"], rounds[-1].diagnosis.reason
+    varying = [c for c in rounds[0].diagnosis.candidates if get_effect(c.effect).time_varying]
+    assert {c.effect for c in varying} == {"train_mass", "vehicle_suspension"}
+    assert all(math.isnan(c.refit_error) for c in varying), [c.as_json() for c in varying]
+    final = rounds[1].calibration
+    assert final.error <= COMPLETE_RATIO * final.noise_floor
+    assert_reaches_its_optimum(rc, rounds[1])
 
 
 def test_nothing_hidden_in_a_reference_record_gives_none(tmp_path):

@@ -135,5 +135,7 @@ def test_version_id_fills_base_fit_defaults_and_ignores_the_sign_of_zero(tmp_pat
     )
     assert a.version_id == b.version_id
     z = load_model_version(write(tmp_path, "[effects.sensor_drift]\ndrift_m_s = 0.0\n", "z.toml"))
-    nz = load_model_version(write(tmp_path, "[effects.sensor_drift]\ndrift_m_s = -0.0\n", "nz.toml"))
+    nz = load_model_version(
+        write(tmp_path, "[effects.sensor_drift]\ndrift_m_s = -0.0\n", "nz.toml")
+    )
     assert z.version_id == nz.version_id
