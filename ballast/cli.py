@@ -24,9 +24,10 @@ from ballast.output import InputError
 from pipeline.physics.effects import EffectError
 from pipeline.physics.trains import TrainError
 from schemas.model_spec import ModelFileError
+from stages.errors import StageInputError
 from storage.raw import NotInStore
 
-BAD_INPUT = (InputError, ModelFileError, EffectError, TrainError, NotInStore)
+BAD_INPUT = (InputError, StageInputError, ModelFileError, EffectError, TrainError, NotInStore)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,7 +19,9 @@ from prefect.states import Failed
 
 from flows import tasks
 from flows.common import campaign_task_runner, model_file, open_store
-from flows.stages import _run_id, passage_settings
+from flows.stages import OMA, _run_id, passage_settings
+from stages.errors import StageInputError
+from stages.modes import OmaSettings
 
 DEFAULT_CHUNK = 200  # model runs per sweep task: docs/operations.md, "Overhead per task"
 
@@ -71,10 +73,10 @@ def process_campaign(
     model: str | None = None,
     passages: list[str] | None = None,
     strict_qa: bool = False,
-    oma_i: int = 7,
-    oma_max_order: int = 20,
-    oma_blocks: int = 70,
-    oma_decimate: int | None = None,
+    oma_i: int = OMA.i,
+    oma_max_order: int = OMA.max_order,
+    oma_blocks: int = OMA.n_blocks,
+    oma_decimate: int | None = OMA.decimate,
     beam_modes: list[int] | None = None,
     seed: int = 0,
     identify: bool = True,
@@ -134,11 +136,10 @@ def process_campaign(
     run_id = _run_id()
     try:
         ing = tasks.ingest(campaign_dir, store, strict_qa, run_id)
-    except tasks.CampaignInvalid as exc:
+    except StageInputError as exc:
         return Failed(message=str(exc))
     campaign = ing["campaign"]
-    settings = {"i": oma_i, "max_order": oma_max_order, "n_blocks": oma_blocks}
-    settings["decimate"] = oma_decimate
+    settings = OmaSettings(oma_i, oma_max_order, oma_blocks, oma_decimate).as_dict()
     modes = tasks.identify(campaign, store, ing["input_hash"], settings, run_id)
     beam = tasks.beam(campaign, store, modes["input_hash"], beam_modes, run_id)
     path = str(model_file(model, open_store(store)))

@@ -35,8 +35,7 @@ def open_store(root: str | None, run_id: str | None = None, **tags: str | None) 
 
 def store_uri(root: str | None) -> str:
     """A store's location as written in cache keys (absolute for a folder)."""
-    s = Store(root)
-    return str(s.root) if s.remote else str(Path(s.root).resolve())
+    return Store(root).location
 
 
 def content_key(*parts: Any) -> str:

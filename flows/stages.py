@@ -10,7 +10,12 @@ from prefect.states import Failed
 
 from flows import tasks
 from flows.common import model_file, open_store, run_ids
+from stages.errors import StageInputError
+from stages.modes import OmaSettings
 from storage.raw import latest_ingest
+
+#: The identification's defaults (one place: stages/modes.py).
+OMA = OmaSettings()
 
 
 def _run_id() -> str:
@@ -44,7 +49,7 @@ def ingest_campaign(campaign_dir: str, store: str | None = None, strict_qa: bool
     """
     try:
         return tasks.ingest(campaign_dir, store, strict_qa, _run_id())
-    except tasks.CampaignInvalid as exc:
+    except StageInputError as exc:
         return Failed(message=str(exc))
 
 
@@ -52,14 +57,15 @@ def ingest_campaign(campaign_dir: str, store: str | None = None, strict_qa: bool
 def identify_modes(
     campaign: str,
     store: str | None = None,
-    i: int = 7,
-    max_order: int = 20,
-    n_blocks: int = 70,
-    decimate: int | None = None,
+    i: int = OMA.i,
+    max_order: int = OMA.max_order,
+    n_blocks: int = OMA.n_blocks,
+    decimate: int | None = OMA.decimate,
 ) -> dict:
-    """SSI-COV modes of an ingested campaign (``poles``, ``modes``)."""
+    """SSI-COV modes of an ingested campaign (``poles``, ``modes``; the settings of
+    :class:`stages.modes.OmaSettings`)."""
     ingest_hash = latest_ingest(open_store(store), campaign)["input_hash"]
-    settings = {"i": i, "max_order": max_order, "n_blocks": n_blocks, "decimate": decimate}
+    settings = OmaSettings(i, max_order, n_blocks, decimate).as_dict()
     return tasks.identify(campaign, store, ingest_hash, settings, _run_id())
 
 

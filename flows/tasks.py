@@ -14,15 +14,8 @@ from prefect import task
 from prefect.cache_policies import NO_CACHE
 
 from flows.common import content_key, file_hash, folder_hash, open_store, store_uri
-from pipeline.ingest.campaign import read_campaign
-from pipeline.ingest.records import IngestError
-from schemas.campaign import ManifestError
 
 CACHE_FOR = timedelta(days=30)
-
-
-class CampaignInvalid(Exception):
-    """The campaign folder failed validation; the message is the validation report."""
 
 
 def _key(name: str, parameters: dict[str, Any], *extra: Any) -> str:
@@ -37,35 +30,24 @@ def _ingest_key(context, p: dict[str, Any]) -> str:
 
 @task(name="ingest", cache_key_fn=_ingest_key, cache_expiration=CACHE_FOR)
 def ingest(campaign_dir: str, store: str | None, strict_qa: bool, run_id: str) -> dict:
-    """Validate and read a campaign folder, then write its raw layer, QA rows and archive.
+    """The ingest stage (:func:`stages.ingest.ingest`): a campaign folder validated and read,
+    its raw layer, QA rows and archive written.
 
-    Raises :class:`CampaignInvalid` (nothing written) when the folder fails validation, or,
-    with ``strict_qa``, when QA finds an error.
+    Raises :class:`stages.errors.StageInputError` (nothing written) when the folder fails
+    validation, or, with ``strict_qa``, when QA finds an error.
     """
-    from storage.mcap_archive import write_archive
-    from storage.raw import write_campaign
+    from stages.ingest import IngestSettings
+    from stages.ingest import ingest as ingest_stage
 
-    folder = Path(campaign_dir)
-    if not (folder / "campaign.toml").is_file():
-        raise CampaignInvalid(f"{folder}: no campaign.toml (not a campaign folder)")
-    try:
-        campaign = read_campaign(folder)
-    except (ManifestError, IngestError) as exc:
-        raise CampaignInvalid(f"{folder}: {exc}") from None
-    errors = [f for f in campaign.findings if f.severity == "error"]
-    if strict_qa and errors:
-        lines = "\n".join(f"  - {f.stream}: {f.check}: {f.message}" for f in errors)
-        raise CampaignInvalid(f"{folder}: {len(errors)} QA error(s) (strict_qa):\n{lines}")
     s = open_store(store, run_id)
-    outcome = write_campaign(s, campaign, run_id=run_id)
-    archive, _ = write_archive(s.files_root, campaign)
+    result = ingest_stage(s, campaign_dir, IngestSettings(strict_qa=strict_qa), run_id=run_id)
     return {
-        "campaign": campaign.id,
-        "input_hash": campaign.input_hash,
-        "passages": [p.id for p in campaign.manifest.passages],
-        "written": outcome.written,
-        "archive": str(archive),
-        "qa_errors": len(errors),
+        "campaign": result.campaign.id,
+        "input_hash": result.campaign.input_hash,
+        "passages": [p.id for p in result.campaign.manifest.passages],
+        "written": result.written,
+        "archive": result.archive,
+        "qa_errors": result.qa_errors,
     }
 
 
@@ -75,17 +57,16 @@ def _oma_key(context, p: dict[str, Any]) -> str:
 
 @task(name="identify-modes", cache_key_fn=_oma_key, cache_expiration=CACHE_FOR)
 def identify(campaign: str, store: str | None, ingest_hash: str, settings: dict, run_id: str):
-    """SSI-COV on the campaign's ambient records; writes ``poles`` and ``modes``."""
-    from pipeline.oma.identify import identify_modes
-    from storage.results import oma_input, write_modes
+    """The identification stage (:func:`stages.modes.identify`): ``poles``, ``modes`` and the
+    stabilization figure."""
+    from stages.modes import OmaSettings
+    from stages.modes import identify as identify_stage
 
     s = open_store(store, run_id, campaign=campaign)
-    data = oma_input(s, campaign)
-    result = identify_modes(data.y, data.fs, data.ids, data.y_m, data.delays_s, **settings)
-    input_hash, modes = write_modes(s, campaign, result, data.ingest_hash, run_id)
+    result = identify_stage(s, campaign, OmaSettings(**settings), run_id=run_id)
     return {
-        "input_hash": input_hash,
-        "modes": [{k: m[k] for k in ("kind", "order", "f_Hz", "zeta")} for m in modes],
+        "input_hash": result.input_hash,
+        "modes": [{k: m[k] for k in ("kind", "order", "f_Hz", "zeta")} for m in result.modes],
     }
 
 
@@ -97,17 +78,19 @@ def _beam_key(context, p: dict[str, Any]) -> str:
 def beam(
     campaign: str, store: str | None, modes_hash: str, modes: list[int] | None, run_id: str
 ) -> dict:
-    """EI of the equivalent beam from the latest identified bending modes (the same stage as
-    ``ballast update-beam``); writes ``beam_updates`` and the findings' ``qa`` rows."""
-    from storage.results import beam_update_stage
+    """The beam-updating stage (:func:`stages.beam.update_beam`): ``beam_updates``, the
+    findings' ``qa`` rows and the objective figure."""
+    from stages.beam import BeamSettings, update_beam
 
     s = open_store(store, run_id, campaign=campaign)
-    latest, stage = beam_update_stage(s, campaign, modes, run_id)
+    settings = BeamSettings(modes=tuple(modes) if modes else None)
+    result = update_beam(s, campaign, settings, run_id=run_id)
+    update = result.stage.update
     return {
-        "input_hash": latest,
-        "EI_Nm2": stage.update.EI_Nm2,
-        "modes_used": stage.update.modes_used,
-        "findings": [f.as_dict() for f in stage.findings],
+        "input_hash": result.input_hash,
+        "EI_Nm2": update.EI_Nm2,
+        "modes_used": update.modes_used,
+        "findings": [f.as_dict() for f in result.stage.findings],
     }
 
 

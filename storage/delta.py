@@ -146,6 +146,12 @@ class Store:
         else:
             self.storage_options = None
 
+    @property
+    def location(self) -> str:
+        """Where the store is, as results and cache keys name it: the ``s3://`` URI, or the
+        folder's absolute path."""
+        return str(self.root) if self.remote else str(Path(self.root).resolve())
+
     def tagged(self, **tags: str | None) -> Store:
         """The same store with more commit tags (None values dropped)."""
         new = {**self.tags, **{k: str(v) for k, v in tags.items() if v is not None}}

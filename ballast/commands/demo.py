@@ -21,7 +21,6 @@ from functools import partial
 from pathlib import Path
 
 from ballast.commands.diagnose import diagnosis_figure
-from ballast.commands.ingest import ingest_folder
 from ballast.commands.oma import oma_stage, update_beam_stage
 from ballast.commands.passages import PassageJob, write_calibration, write_diagnosis
 from ballast.commands.report import write_report
@@ -30,6 +29,7 @@ from ballast.output import InputError, emit_json, progress_bar
 from pipeline.diagnosis.loop import Round, diagnose_until_done
 from pipeline.synth.campaign import write_synthetic_campaign
 from pipeline.synth.demo import BASE_MODEL_TOML, DEMO_CAMPAIGN, demo_spec, hidden_effects
+from stages.ingest import ingest as ingest_stage
 from storage.delta import Store
 
 
@@ -121,7 +121,7 @@ def run_demo(
         return now
 
     t = lap("generate", t0)
-    ingest, _, _ = ingest_folder(store, folder)
+    ingest = ingest_stage(store, folder).as_json()
     t = lap("ingest", t)
     oma = oma_stage(store, DEMO_CAMPAIGN)
     beam = update_beam_stage(store, DEMO_CAMPAIGN)

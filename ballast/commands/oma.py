@@ -5,68 +5,27 @@ from __future__ import annotations
 import argparse
 from types import SimpleNamespace
 
-from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.oma.identify import identify_modes
-from pipeline.oma.ssi import OMAError
+from ballast.output import add_store_argument, emit_json
+from stages.beam import BeamSettings, update_beam
+from stages.modes import OmaSettings, identify
 from storage.delta import Store
-from storage.raw import NotInStore
-from storage.results import ModeMismatch, beam_update_stage, oma_input, write_modes
+
+DEFAULTS = OmaSettings()
 
 
-def oma_stage(
-    store: Store,
-    campaign: str,
-    *,
-    i: int = 7,
-    order: int = 20,
-    blocks: int = 70,
-    decimate: int | None = None,
-) -> dict:
-    """Identify modes from the campaign's ambient records; write ``poles`` and ``modes`` and
-    the stabilization figure; returns the ``ballast oma --json`` object."""
-    try:
-        data = oma_input(store, campaign)
-        result = identify_modes(
-            data.y,
-            data.fs,
-            data.ids,
-            data.y_m,
-            data.delays_s,
-            i=i,
-            max_order=order,
-            n_blocks=blocks,
-            decimate=decimate,
-        )
-    except (NotInStore, OMAError, ValueError) as exc:
-        raise InputError(str(exc)) from None
-    y, fs, sensors, delays = data.y, data.fs, data.sensors, data.delays_s
-    _, modes = write_modes(store, campaign, result, data.ingest_hash)
-    figures = store.files_root / "figures" / campaign
-    figures.mkdir(parents=True, exist_ok=True)
-    from pipeline.report.figures import plot_stabilization
-
-    fig = plot_stabilization(result, y, fs, figures / "stabilization.png")
-    return {
-        "campaign": campaign,
-        "modes": modes,
-        "settings": result.settings,
-        "mac_matrix": result.mac_matrix(),
-        "chain_delays_s": {a.id: float(d) for a, d in zip(sensors, delays, strict=True)},
-        "figure": str(fig),
-        "fs_Hz": fs,
-    }
+def oma_stage(store: Store, campaign: str, settings: OmaSettings = DEFAULTS) -> dict:
+    """The identification stage (:func:`stages.modes.identify`) as ``ballast oma --json``
+    gives it, with the record's rate."""
+    result = identify(store, campaign, settings)
+    return {**result.as_json(), "fs_Hz": result.fs_Hz}
 
 
 def cmd_oma(args: argparse.Namespace) -> int:
     """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
-    out = oma_stage(
-        Store(args.store),
-        args.campaign,
-        i=args.i,
-        order=args.order,
-        blocks=args.blocks,
-        decimate=args.decimate,
+    settings = OmaSettings(
+        i=args.i, max_order=args.order, n_blocks=args.blocks, decimate=args.decimate
     )
+    out = oma_stage(Store(args.store), args.campaign, settings)
     if args.json:
         emit_json({k: v for k, v in out.items() if k != "fs_Hz"})
         return 0
@@ -86,33 +45,10 @@ def cmd_oma(args: argparse.Namespace) -> int:
 
 
 def update_beam_stage(store: Store, campaign: str, modes: list[int] | None = None) -> dict:
-    """EI of the equivalent beam from the identified bending modes; writes ``beam_updates``,
-    the findings' ``qa`` rows and the objective figure; returns the ``ballast update-beam
-    --json`` object."""
-    try:
-        _, stage = beam_update_stage(store, campaign, modes)
-    except (NotInStore, ModeMismatch) as exc:
-        raise InputError(str(exc)) from None
-    update = stage.update
-    from pipeline.report.figures import plot_objective
-
-    figures = store.files_root / "figures" / campaign
-    figures.mkdir(parents=True, exist_ok=True)
-    fig = plot_objective(update, figures / "objective.png")
-    return {
-        "campaign": campaign,
-        "EI_Nm2": update.EI_Nm2,
-        "EI_std_Nm2": update.EI_std_Nm2,
-        "f_theo_Hz": update.f_theo_Hz,
-        "mac": stage.macs,
-        "modes_used": update.modes_used,
-        "f_exp_Hz": stage.f_exp_Hz,
-        "h_m": update.h_m,
-        "figure": str(fig),
-        "mode_checks": [c.as_dict() for c in stage.supports.checks],
-        "supports": stage.supports.as_dict(),
-        "findings": [f.as_dict() for f in stage.findings],
-    }
+    """The beam-updating stage (:func:`stages.beam.update_beam`) as ``ballast update-beam
+    --json`` gives it."""
+    settings = BeamSettings(modes=tuple(modes) if modes else None)
+    return update_beam(store, campaign, settings).as_json()
 
 
 def cmd_update_beam(args: argparse.Namespace) -> int:
@@ -144,9 +80,21 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("oma", help="identify modes (SSI-COV) from the ambient records")
     p.add_argument("campaign")
     add_store_argument(p)
-    p.add_argument("--i", type=int, default=7, help="Toeplitz block rows (default 7, the paper's)")
-    p.add_argument("--order", type=int, default=20, help="largest model order (default 20)")
-    p.add_argument("--blocks", type=int, default=70, help="blocks for the uncertainty (default 70)")
+    p.add_argument(
+        "--i", type=int, default=DEFAULTS.i, help=f"Toeplitz block rows (default {DEFAULTS.i})"
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        default=DEFAULTS.max_order,
+        help=f"largest model order (default {DEFAULTS.max_order})",
+    )
+    p.add_argument(
+        "--blocks",
+        type=int,
+        default=DEFAULTS.n_blocks,
+        help=f"blocks for the uncertainty (default {DEFAULTS.n_blocks})",
+    )
     p.add_argument("--decimate", type=int, help="decimation factor (default: to at most 100 Hz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_oma)

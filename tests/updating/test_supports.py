@@ -13,16 +13,11 @@ from pipeline.ingest.campaign import read_campaign
 from pipeline.oma.identify import identify_modes
 from pipeline.updating.beam import update_beam
 from pipeline.updating.supports import assess_supports, support_findings
+from stages.beam import ModeMismatch, update_beam_from_modes
+from stages.beam import update_beam as beam_stage
 from storage.delta import Store
 from storage.raw import campaign_manifest, write_campaign
-from storage.results import (
-    ModeMismatch,
-    beam_update_stage,
-    identified_bending,
-    oma_input,
-    update_beam_from_modes,
-    write_modes,
-)
+from storage.results import identified_bending, oma_input, write_modes
 from tests.ballast_cli import run_ballast
 from tests.updating.elastic_beam import EI, MASS, SPAN, hermite_modes, write_ambient_campaign
 
@@ -58,7 +53,8 @@ def test_independent_fe_gives_the_reported_frequencies():
 
 
 def test_bearings_campaign_is_not_refused_and_the_finding_names_elastic_bearings(store):
-    latest, stage = beam_update_stage(store, "bearings")
+    result = beam_stage(store, "bearings")
+    latest, stage = result.input_hash, result.stage
     # mode 2 (MAC 0.77 with the pinned sine) is left out, EI comes from mode 1: 12 % low
     assert stage.update.modes_used == [1]
     assert stage.update.EI_Nm2 == pytest.approx(0.88 * EI, rel=0.01)
@@ -103,7 +99,7 @@ def test_cli_text_and_json_show_the_finding(store):
 def test_pinned_campaign_gives_what_it_gave_before(store):
     before = store.read("qa").num_rows
     _, bending = identified_bending(store, "pinned")
-    _, stage = beam_update_stage(store, "pinned")
+    stage = beam_stage(store, "pinned").stage
     old = update_beam(  # what update_beam_from_modes computed before supports were assessed
         [m["f_Hz"] for m in bending],
         span_m=SPAN,
