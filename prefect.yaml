@@ -1,7 +1,8 @@
 # The deployments for a process work pool (the compose stack's worker, or any machine with the
 # project installed): `prefect work-pool create ballast-process --type process` once, then
 # `prefect deploy --all` from the project folder. The same deployments as `ballast serve`
-# (flows/serve.py); tests/flows/test_deployments.py keeps the two in step.
+# (flows/serve.py); tests/flows/test_flows.py::test_served_deployments_are_the_ones_prefect_yaml_registers
+# keeps the two in step.
 name: ballast
 prefect-version: 3.9.4
 

@@ -1,4 +1,4 @@
-"""The ``ballast`` command line (ARCHITECTURE.md section 7).
+"""The ``ballast`` command line (docs/tutorial.md).
 
 Exit status: 0 on success, 2 on bad input (the reason on stderr).
 """

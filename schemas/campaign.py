@@ -1,4 +1,4 @@
-"""The campaign manifest, ``campaign.toml`` (FORMATS.md section 2).
+"""The campaign manifest, ``campaign.toml`` (docs/formats.md section 2).
 
 :func:`load_manifest` validates the whole file and the folder around it and reports every
 problem at once, each with the file, the key path, what was expected and what was found.

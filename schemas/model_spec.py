@@ -1,4 +1,4 @@
-"""The model-version file format (ARCHITECTURE.md section 4).
+"""The model-version file format (docs/design.md, adding an effect).
 
 ```toml
 name = "base+damping"

@@ -1,4 +1,4 @@
-"""Arrow schemas of every table (ARCHITECTURE.md section 6).
+"""Arrow schemas of every table (docs/queries.md).
 
 Raw layer: ``accel`` and ``laser`` samples.  Results: every row carries the provenance columns
 ``run_id``, ``campaign``, ``passage``, ``model_version``, ``input_hash``, ``code_version``,

@@ -55,8 +55,8 @@ class Calibration:
     discretization_shift: dict[str, float] = field(default_factory=dict)
 
     def params_json(self) -> dict[str, dict[str, object]]:
-        """``{"effect.param": {value, std, identifiable, verdict}}`` (ARCHITECTURE.md
-        section 7); parameters that were not fitted carry ``std`` NaN and no verdict."""
+        """``{"effect.param": {value, std, identifiable, verdict}}`` (docs/tutorial.md);
+        parameters that were not fitted carry ``std`` NaN and no verdict."""
         out: dict[str, dict[str, object]] = {}
         for k, v in self.values.items():
             verdict = self.verdicts.get(k)

@@ -1,4 +1,4 @@
-"""Diagnose one passage under one calibrated model version (ARCHITECTURE.md section 5)."""
+"""Diagnose one passage under one calibrated model version (docs/diagnosis.md)."""
 
 from __future__ import annotations
 

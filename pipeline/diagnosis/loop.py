@@ -1,4 +1,4 @@
-"""The loop of ARCHITECTURE.md section 5 on one passage: calibrate a model version, diagnose it,
+"""The loop of docs/diagnosis.md on one passage: calibrate a model version, diagnose it,
 add the verdict's effect as the next version, calibrate that, until the verdict is ``none`` or
 ``unexplained``.
 

@@ -65,8 +65,8 @@ def residual_windows(
     speed_m_s: float,
     span_m: float,
 ) -> list[Window]:
-    """Errors in the windows ``before``, ``transit_k`` and ``after`` (ARCHITECTURE.md
-    section 5); ``t_rel_s`` is the record's time from the entry."""
+    """Errors in the windows ``before``, ``transit_k`` and ``after`` (docs/diagnosis.md);
+    ``t_rel_s`` is the record's time from the entry."""
     scale = _scale(measured_m)
     floor = math.sqrt(2 / math.pi) * noise_std_m / scale
     transit = vehicle_windows(train, speed_m_s, span_m)

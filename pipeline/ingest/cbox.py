@@ -1,6 +1,6 @@
 """Micro-Epsilon C-Box/2A raw Ethernet capture (``*.cbox.bin``) and its sidecar (``*.cbox.json``).
 
-The TCP byte stream as received (FORMATS.md section 3a): little-endian packets of a 28-byte
+The TCP byte stream as received (docs/formats.md section 3a): little-endian packets of a 28-byte
 header (preamble ``SAEM``, order and serial numbers, two flag words, bytes per frame, frames in
 the packet, counter of the first frame) and the frames, uint32 values each.  The stream may
 start mid-packet and end truncated: the parser resynchronises on the preamble and reports every

@@ -1,4 +1,4 @@
-"""Accelerometer files whose streams carry no usable id (FORMATS.md section 4b): Kinemetrics
+"""Accelerometer files whose streams carry no usable id (docs/formats.md section 4b): Kinemetrics
 EVT and anything else obspy reads, and SESAME ASCII (SAF); channels map to sensors through the
 manifest's ``file`` and ``channel``."""
 

@@ -1,4 +1,4 @@
-"""miniSEED 2.4 accelerometer records, through obspy (FORMATS.md section 4a).
+"""miniSEED 2.4 accelerometer records, through obspy (docs/formats.md section 4a).
 
 One stream per NSLC id, counts as recorded, m/s^2 through the manifest's sensitivity.  The
 record headers are scanned once more for what obspy's traces do not keep per record: the

@@ -1,4 +1,4 @@
-"""optoNCDT 1420 raw codes to distance (FORMATS.md section 3).
+"""optoNCDT 1420 raw codes to distance (docs/formats.md section 3).
 
 ``d_mm = (x * 102 / 65520 - 1) * MR / 100`` for the 18-bit code x; valid codes are
 643..64877, the reserves 0..642 and 64878..65520 still convert; 65521..262072 are invalid and

@@ -1,7 +1,7 @@
 """What every reader returns: streams of samples and QA findings.
 
 Sample ``n`` of a stream that starts at ``t0`` with rate ``fs`` is at
-``t0_ns + round(n * 1e9 / fs)`` (FORMATS.md); readers whose samples are not evenly spaced
+``t0_ns + round(n * 1e9 / fs)`` (docs/formats.md); readers whose samples are not evenly spaced
 (counter gaps) give each sample's time explicitly.
 """
 

@@ -1,4 +1,4 @@
-"""Micro-Epsilon sensorTOOL CSV export (FORMATS.md section 3b).
+"""Micro-Epsilon sensorTOOL CSV export (docs/formats.md section 3b).
 
 Preamble lines, then a header row with ``Epoch time (ms)`` and ``DistanceN (mm)`` columns
 (names padded with spaces), separator ``;`` or tab, decimal point or comma.  The epoch column

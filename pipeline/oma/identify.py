@@ -19,7 +19,7 @@ class OMAResult:
     settings: dict[str, object]
 
     def modes_json(self) -> list[dict[str, object]]:
-        """``ballast oma --json`` modes (ARCHITECTURE.md section 7), sorted by frequency."""
+        """``ballast oma --json`` modes (docs/tutorial.md), sorted by frequency."""
         return [
             {
                 "f_Hz": m.f_Hz,

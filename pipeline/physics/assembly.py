@@ -1,6 +1,6 @@
 """Mass, damping and stiffness of the bare bridge beam and of the two-beam TTBI.
 
-Equations (ARCHITECTURE.md section 3, w positive up; the paper's Eqs. 2, 8, 11-12 corrected):
+Equations (docs/physics.md, w positive up; the paper's Eqs. 2, 8, 11-12 corrected):
 
     m_b w_b'' + EI_b w_b'''' = + k_f (w_r - w_b) + c_f (w_r' - w_b')
     m_r w_r'' + EI_r w_r'''' = - k_f (w_r - w_b) - c_f (w_r' - w_b') + f(x, t)

@@ -6,7 +6,8 @@ References
    Telford, 1999, ch. 1 (a constant force crossing a simply supported beam).
 .. [2] R. W. Clough and J. Penzien, *Dynamics of Structures*, 2nd ed., 1993, ch. 3 (harmonic
    response of a damped oscillator).
-.. [3] ../shared/REFERENCES.md (two beams on a Winkler layer; cancellation and resonance).
+.. [3] docs/physics.md, "Checks against closed forms" (two beams on a Winkler layer;
+   cancellation and resonance).
 """
 
 from __future__ import annotations

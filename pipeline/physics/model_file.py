@@ -2,7 +2,7 @@
 
 The version id is the first 8 hex digits of the SHA-256 of the canonical JSON of the parsed file
 with every effect parameter's defaults filled in, effect order kept, and ``name`` and
-``parent`` left out, so a renamed copy is the same model (ARCHITECTURE.md section 4).
+``parent`` left out, so a renamed copy is the same model (docs/design.md, adding an effect).
 """
 
 from __future__ import annotations

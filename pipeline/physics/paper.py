@@ -2,7 +2,7 @@
 
 Aloisio, Rosso and Alaggio, "Experimental and analytical investigation of the effect of
 ballasted track on the dynamic response of railway bridges under moving loads".  Values as
-corrected in ARCHITECTURE.md section 8: EI = 1.3068e11 N m^2 (f1 = 8.61 Hz with m = 28015 kg/m;
+corrected in docs/physics.md: EI = 1.3068e11 N m^2 (f1 = 8.61 Hz with m = 28015 kg/m;
 the paper's printed units are garbled), rail EI = 210 GPa x 833 cm^4.
 """
 

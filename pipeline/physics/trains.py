@@ -1,6 +1,6 @@
 """Trains as vehicles with axles, and the moving forces they put on the deck.
 
-A train is read from the manifest's ``[trains.NAME]`` table (FORMATS.md section 2): vehicles in
+A train is read from the manifest's ``[trains.NAME]`` table (docs/formats.md section 2): vehicles in
 running order, each with its length, axle offsets from its front and axle loads, optionally
 repeated.  Positions are measured behind the train's front, loads are forces in newtons.
 
@@ -188,7 +188,7 @@ def equal_forces(n: int, spacing_m: float, load_N: float) -> Forces:
 def paper_train() -> Train:
     """The train of the paper's Table 3: two 5 m locomotives of 300 kN, seven 22 m cars of 600 kN.
 
-    Axles as in ARCHITECTURE.md's manifest example (loco axles at 1 and 4 m, car bogies at
+    Axles as in docs/formats.md's manifest (loco axles at 1 and 4 m, car bogies at
     2.5, 5, 17 and 19.5 m), 150 kN each.
     """
     loco = Vehicle("loco", 5.0, (1.0, 4.0), (150e3, 150e3))

@@ -34,7 +34,7 @@ class Curve:
     free_after_m: np.ndarray = field(repr=False)
 
     def as_dict(self) -> dict[str, object]:
-        """JSON-ready form (ARCHITECTURE.md section 7)."""
+        """JSON-ready form (docs/tutorial.md)."""
         return {
             "zeta": self.zeta,
             "speed_kmh": self.speed_kmh.tolist(),
@@ -55,7 +55,7 @@ class VelocityStudy:
     curves: list[Curve]
 
     def as_dict(self) -> dict[str, object]:
-        """JSON-ready form with the keys of ARCHITECTURE.md section 7."""
+        """JSON-ready form with the keys of docs/tutorial.md."""
         return {
             "f1_Hz": self.f1_Hz,
             "L_v_m": self.L_v_m,

@@ -1,7 +1,7 @@
 """The passage record: bending and twist of the deck from the lasers (a plain function).
 
 Each laser reads the distance d; the deck's upward deflection there is ``sign (d - d_ref)``
-with ``d_ref`` the median of the quiet record before the train (FORMATS.md section 3).  With
+with ``d_ref`` the median of the quiet record before the train (docs/formats.md section 3).  With
 lasers at transverse positions ``y_k`` the deflection is ``w(y) = w_b + theta y`` (bending plus
 twist), solved by least squares at every sample; for two lasers placed symmetrically that is
 the mean and the half-difference over their spacing, as the paper does.

@@ -1,7 +1,7 @@
 """What ballast_coupling does with the paper's Table 3 values (the physics, not the claim).
 
-ARCHITECTURE.md section 8: with a 20 kg/m rail the layer cannot damp the bridge's first mode,
-and k_f, c_f barely move the midspan response (REFERENCES.md: at most 7.5e-4 of the peak over
+The paper's errata (docs/physics.md): with a 20 kg/m rail the layer cannot damp the bridge's first mode,
+and k_f, c_f barely move the midspan response (the closed form: at most 7.5e-4 of the peak over
 the paper's whole ranges).  With elastic bearings the rail rests on the deck's ends (it settles
 with them) and the layer stays as neutral; the independent FE of tests/reference agrees.
 """
@@ -43,7 +43,7 @@ def test_first_mode_damping_matches_the_quartic_and_is_negligible():
     assert abs(modal.lam[i] - pair) <= 1e-9 * abs(pair)
     zeta1 = modal.damping_ratios()[i]
     assert zeta1 == pytest.approx(-pair.real / abs(pair), rel=1e-3)
-    assert zeta1 < 1e-7  # REFERENCES.md: about 2e-8, not the paper's ~100 %
+    assert zeta1 < 1e-7  # the closed form: about 2e-8, not the paper's ~100 %
     # the other roots: k_f / c_f and the stiff layer mode c_f (1/m_r + 1/m_b)
     real = np.sort(roots[roots.imag == 0].real)
     assert real[1] == pytest.approx(-33.8, rel=1e-2)

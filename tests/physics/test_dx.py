@@ -1,5 +1,5 @@
 """The default grid spacing keeps the discretization error at the laser below a third of the
-laser noise (2 micrometres, FORMATS.md / the sample campaign's truth)."""
+laser noise (2 micrometres, docs/formats.md / the sample campaign's truth)."""
 
 import numpy as np
 import pytest

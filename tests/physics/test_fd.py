@@ -46,7 +46,7 @@ def test_frequencies_converge_at_second_order(mode):
         errors.append(abs(f - exact) / exact)
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     np.testing.assert_allclose(orders, 2.0, atol=0.02)
-    if mode == 1:  # REFERENCES.md: N = 40 gives -5.1e-4
+    if mode == 1:  # the closed form: N = 40 gives -5.1e-4
         assert errors[1] == pytest.approx(5.1e-4, abs=0.05e-4)
 
 
@@ -67,7 +67,7 @@ def test_two_beam_frequencies_match_closed_form_to_round_off():
     tol = 100 * EPS * w2.max() / (2 * (2 * np.pi) ** 2 * expected)
     assert np.all(np.abs(f - expected) <= np.maximum(tol * expected, 1e-12 * expected))
     in_phase_1 = expected[0]
-    assert in_phase_1 == pytest.approx(8.6027, abs=5e-5)  # REFERENCES.md, N = 40 kappa
+    assert in_phase_1 == pytest.approx(8.6027, abs=5e-5)  # the closed form, N = 40 kappa
     out_of_phase_1 = two_beam_frequencies_hz(
         d4_eigenvalues(n_int, grid.h, 1), TRACK.mass_kg_m, TRACK.EI_Nm2, MASS_KG_M, EI_NM2, KF_PA
     )[1]

@@ -20,7 +20,7 @@ ONE = Forces(np.array([0.0]), np.array([P]))
 F1 = float(beam_frequency_hz(1, SPAN_M, EI_NM2, MASS_KG_M))
 V0 = P * SPAN_M**3 / (48 * EI_NM2)
 ALPHA_F = [0.05, 0.1, 0.2, 0.3, 0.5, 0.6, 0.8, 1.0, 1.5]
-#: REFERENCES.md: DAF max_t w(L/2) / v0 for a constant force (25 modes).
+#: the closed form: DAF max_t w(L/2) / v0 for a constant force (25 modes).
 DAF_TABLE = {
     0.0: [1.048, 1.097, 1.065, 1.411, 1.705, 1.731, 1.679, 1.548, 1.167],
     0.02: [1.026, 1.068, 1.048, 1.381, 1.659, 1.682, 1.625, 1.501, 1.136],

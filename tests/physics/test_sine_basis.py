@@ -8,7 +8,7 @@ from pipeline.physics.lti import ExactSolver, ModalForm, state_matrices
 from pipeline.physics.model import FAST, Model
 from pipeline.physics.sine_basis import from_sine_basis, sine_blocks
 
-NOISE_M = 2e-6  # the laser's noise (FORMATS.md)
+NOISE_M = 2e-6  # the laser's noise (docs/formats.md)
 
 
 def ttbi(effects=()):

@@ -65,7 +65,7 @@ def test_cancellation_speeds_leave_no_first_mode_free_vibration(bare, k):
 
 
 def test_alpha_f_one_is_not_a_cancellation_speed(bare):
-    """REFERENCES.md lists 341.8 m/s (k = 1, alpha_F = 1) with the others, but there the
+    """The closed forms list 341.8 m/s (k = 1, alpha_F = 1) with the others, but there the
     formula is 0/0 and its limit pi delta1 / 2 is no cancellation; the solver agrees."""
     f1 = bare[3]
     one = equal_forces(1, D, 100e3)

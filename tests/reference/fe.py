@@ -3,7 +3,7 @@ rail) on a distributed Kelvin-Voigt ballast layer, integrated with Newmark's ave
 acceleration at a fixed step.
 
 Written from scratch with numpy/scipy; nothing here calls ``pipeline.physics``.  What it shares
-with the pipeline is only the problem statement (ARCHITECTURE.md section 3) and the geometry
+with the pipeline is only the problem statement (docs/physics.md) and the geometry
 conventions of the load path:
 
 * Bridge: a beam of ``n_elements`` Hermite elements on ``[0, L]``, pinned at both ends, or on

@@ -1,4 +1,4 @@
-"""The contract every effect keeps, built-in or a user's (ARCHITECTURE.md section 4).
+"""The contract every effect keeps, built-in or a user's (docs/design.md, adding an effect).
 
 1. Its declared bounds hold its default (and its neutral value, unless that is infinite).
 2. At the neutral value it is a no-op: the response equals the model's without it.

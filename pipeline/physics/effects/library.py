@@ -1,4 +1,4 @@
-"""The built-in effect library (ARCHITECTURE.md section 4).
+"""The built-in effect library (docs/design.md, adding an effect).
 
 Each class states its signature: what it does to a midspan deflection record, and where.
 ``vehicle_suspension`` and ``train_mass`` make the system time-varying: the model then runs
