@@ -192,6 +192,55 @@ def _richardson_shift(fun: _Residual, res, h_m: float) -> np.ndarray:
     return step * fun.space.width
 
 
+#: Gauss-Newton steps on the Richardson-extrapolated misfit after the first shift, their
+#: finite-difference step (unit cube) and the step fractions tried along each.
+RICHARDSON_STEPS = 2
+RICHARDSON_FD = 1e-4
+RICHARDSON_FRACTIONS = (1.0, 0.5, 0.25, 0.125)
+
+
+def _richardson_polish(
+    exact: _Residual, fine: _Residual, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The values (SI) and the extrapolated response ``(4 y_{h/2} - y_h) / 3`` after up to
+    :data:`RICHARDSON_STEPS` Gauss-Newton steps on the extrapolated misfit itself (its own
+    forward-difference Jacobian, each step shortened until it lowers the misfit, else none).
+
+    The first shift (:func:`_richardson_shift`) is one step from the grid's optimum with the
+    grid's Jacobian.  Where the extrapolation is not exactly second order (the time-stepping
+    path also carries Newmark's error in time) that step stops short of the extrapolated
+    misfit's minimum, and a calibration with a parameter held could report a smaller error than
+    the free one: on the reference record ``train_mass``, 0.55 % smaller with EI held.
+    """
+    record = exact.records[0]
+    ok = np.isfinite(record.w_m)
+
+    def residual(x_unit: np.ndarray) -> np.ndarray:
+        sim = (4.0 * fine.simulate(x_unit)[0] - exact.simulate(x_unit)[0]) / 3.0
+        return (sim - record.w_m)[ok] / record.noise_std_m
+
+    x = np.clip(x, 0.0, 1.0)
+    r = residual(x)
+    for _ in range(RICHARDSON_STEPS):
+        jac = np.empty((r.size, x.size))
+        for j in range(x.size):
+            h = RICHARDSON_FD if x[j] + RICHARDSON_FD <= 1.0 else -RICHARDSON_FD
+            xj = x.copy()
+            xj[j] += h
+            jac[:, j] = (residual(xj) - r) / h
+        step, *_ = np.linalg.lstsq(jac, -r, rcond=None)
+        for a in RICHARDSON_FRACTIONS:
+            x_new = np.clip(x + a * step, 0.0, 1.0)
+            r_new = residual(x_new)
+            if r_new @ r_new < r @ r:
+                break
+        else:
+            break
+        x, r = x_new, r_new
+    sim = (4.0 * fine.simulate(x)[0] - exact.simulate(x)[0]) / 3.0
+    return exact.space.from_unit(x), sim
+
+
 def _search(
     fun_coarse: _Residual,
     fun_fast: _Residual,
@@ -327,14 +376,14 @@ def calibrate(
     )
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
-    values = {**start, **space.as_dict(best)}
     ok = np.isfinite(record.w_m)
     if richardson:
         fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
-        x_best = space.to_unit(best)
-        sim = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
+        best, sim = _richardson_polish(exact, fine, space.to_unit(best))
+        shift = best - space.from_unit(res.x)
     else:
         sim = exact.simulate(res.x)[0]
+    values = {**start, **space.as_dict(best)}
     n_eff = _n_eff((sim - record.w_m)[ok])
     std, conditional = _curvature(res, space, ok.sum() / n_eff)
     if uncertainty == "bootstrap":

@@ -12,12 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.ingest.cbox import read_cbox
-from pipeline.ingest.channels import read_obspy_channels, read_saf
-from pipeline.ingest.miniseed import read_miniseed
 from pipeline.ingest.qa import chain_offsets, rate_findings
+from pipeline.ingest.readers import ReadContext, Reader, reader_for
 from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, datetime_ns
-from pipeline.ingest.sensortool import read_sensortool
 from schemas.campaign import Manifest, load_manifest
 
 
@@ -62,15 +59,6 @@ def sha256_file(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def _laser_reader(path: Path):
-    name = path.name.lower()
-    if name.endswith(".cbox.bin"):
-        return "cbox"
-    if name.endswith(".csv"):
-        return "sensortool"
-    raise IngestError(f"{path.name}: unknown laser file type (expected *.cbox.bin or *.csv)")
 
 
 def _window_findings(passage, rel: str, streams: list[Stream]) -> list[Finding]:
@@ -179,12 +167,23 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
     findings: list[Finding] = []
     files: list[FileInfo] = []
 
-    def take(rel: str, kind: str, result: ReadResult) -> None:
+    def take(rel: str, reader: Reader, result: ReadResult) -> None:
         streams.extend(result.streams)
         findings.extend(result.findings)
+        path = folder / rel
         files.append(
-            FileInfo(rel, sha256_file(folder / rel), kind, sum(len(s) for s in result.streams))
+            FileInfo(rel, sha256_file(path), reader.name, sum(len(s) for s in result.streams))
         )
+        for extra in reader.companions(path):
+            # a sidecar shapes the data (rate, start time, counter): it is part of the input
+            files.append(
+                FileInfo(
+                    extra.relative_to(folder).as_posix(),
+                    sha256_file(extra),
+                    f"{reader.name}_sidecar",
+                    0,
+                )
+            )
         if progress is not None:
             progress(rel)
 
@@ -197,15 +196,13 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
             path = folder / rel
             if path.stat().st_size == 0:
                 raise IngestError(f"{rel}: the file is empty (passage {p.id})")
-            kind = _laser_reader(path)
-            if kind == "cbox":
-                result = read_cbox(path, lasers, rel=rel)
-            else:
-                result = read_sensortool(path, lasers, timezone=manifest.campaign.timezone, rel=rel)
+            reader = reader_for(path, "laser")
+            ctx = ReadContext(rel, lasers=lasers, timezone=manifest.campaign.timezone)
+            result = reader.read(path, ctx)
             for s in result.streams:
                 s.meta["passage"] = p.id
             result.findings.extend(_window_findings(p, rel, result.streams))
-            take(rel, kind, result)
+            take(rel, reader, result)
     sensors = {
         a.nslc: (a.id, a.sensitivity_counts_per_ms2) for a in manifest.accelerometers if a.nslc
     }
@@ -222,14 +219,9 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
             )
     for path in accel_files:
         rel = path.relative_to(folder).as_posix()
-        if rel in by_file:
-            if path.suffix.lower() == ".saf":
-                take(rel, "saf", read_saf(path, by_file[rel], rel=rel))
-            else:
-                kind = "evt" if path.suffix.lower() == ".evt" else "obspy"
-                take(rel, kind, read_obspy_channels(path, by_file[rel], rel=rel))
-        else:
-            take(rel, "miniseed", read_miniseed(path, sensors, rel=rel))
+        reader = reader_for(path, "accel", by_channel=rel in by_file)
+        ctx = ReadContext(rel, sensors=sensors, channels=by_file.get(rel, {}))
+        take(rel, reader, reader.read(path, ctx))
     streams, dup_findings = _merge_duplicates(streams)
     findings.extend(dup_findings)
     named = {Path(a.file).as_posix() for a in manifest.accelerometers if a.file is not None}
