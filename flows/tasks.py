@@ -122,7 +122,7 @@ def passage(
     ``ledger`` rows, diagnose the residual and write the ``diagnoses`` row."""
     from pipeline.calibration.fit import calibrate
     from pipeline.diagnosis import diagnose
-    from storage.passages import PassageJob, write_calibration, write_diagnosis
+    from stages.passage import PassageJob, write_calibration, write_diagnosis
 
     s = open_store(store, run_id, campaign=campaign, passage=passage)
     job = PassageJob(s, campaign, passage, Path(model), run_id=run_id)

@@ -1,6 +1,6 @@
-"""What the passage commands share; it lives in :mod:`storage.passages` (the flows use it too)."""
+"""What the passage commands share; it lives in :mod:`stages.passage` (the flows use it too)."""
 
-from storage.passages import (  # noqa: F401
+from stages.passage import (  # noqa: F401
     PassageJob,
     beam_EI,
     find_passage,

@@ -1,4 +1,5 @@
-"""Passages from the store and their results back into it, for the CLI and the flows alike:
+"""What the passage stages share, for the CLI and the flows alike (docs/design.md): passages
+from the store and their results back into it:
 a passage's record, case and model, the latest calibration of a model version, the provenance
 of result rows, the ``calibrations``, ``ledger`` and ``diagnoses`` rows, and where figures go.
 """
