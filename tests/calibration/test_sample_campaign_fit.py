@@ -2,10 +2,10 @@
 the passages are explained to the laser noise, alone and jointly; EI and the entry time come
 back; the damping agrees with a model-free estimate from the record's own free vibration.
 
-The truth file says the passages were made with 2 % Rayleigh damping, but the records' free
-decay after the train has left (a damped sine fitted to the tail, no bridge model involved)
-gives 1.83 +- 0.02 % (P1) and 1.82 +- 0.02 % (P2): the data cannot support 2 % at the first
-mode, and the calibration finds what the data holds (docs/calibration.md).
+The passages' damping is 1.8 % at the first mode (the truth file's ``passage_damping_zeta``: the
+FE run applied only the mass-proportional part of its nominal 2 % Rayleigh damping); the
+records' free decay after the train has left (a damped sine fitted to the tail, no bridge model
+involved) gives 1.83 +- 0.02 % (P1) and 1.82 +- 0.02 % (P2) (docs/calibration.md).
 """
 
 import json
@@ -79,7 +79,8 @@ def test_base_plus_damping_explains_the_passage_to_the_noise(campaign, calibrate
     _, truth = campaign
     p, rec, model, cal = calibrated[pid]
     assert cal.error < 1.5 * cal.noise_floor
-    assert cal.values["base.EI_Nm2"] == pytest.approx(truth["structure"]["EI"], rel=1e-3)
+    # docs/calibration.md: EI within 1e-4 of the truth (its standard deviation is 2-3e-5)
+    assert cal.values["base.EI_Nm2"] == pytest.approx(truth["structure"]["EI"], rel=1e-4)
     entry = (parse_utc_ns(truth["passages"][pid]["t_front_at_x0_utc"], "") - rec.t0_ns) / 1e9
     assert abs(cal.values["base.t_entry_s"] - entry) < max(1e-4, 3 * cal.std["base.t_entry_s"])
     assert cal.correlation > 0.999
@@ -92,6 +93,7 @@ def test_base_plus_damping_explains_the_passage_to_the_noise(campaign, calibrate
     z_free, z_free_std = free_decay_zeta(rec, clear + 0.3)
     z, z_std = cal.values["bridge_damping.zeta"], cal.std["bridge_damping.zeta"]
     assert abs(z - z_free) < 3 * np.hypot(z_std, z_free_std)
+    assert abs(z - truth["model"]["passage_damping_zeta"]) < 3 * z_std
 
 
 def test_joint_calibration_over_both_passages(calibrated):

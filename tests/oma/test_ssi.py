@@ -39,7 +39,7 @@ def test_identifies_close_bending_and_torsion_modes(record):
     modes = classify(est.modes_, Y)
     assert len(modes) == 4
     for true, m in zip(MODES, modes, strict=True):
-        assert m.f_Hz == pytest.approx(true.f_Hz, rel=5e-3)
+        assert m.f_Hz == pytest.approx(true.f_Hz, rel=1.5e-3)
         assert m.zeta == pytest.approx(true.zeta, rel=0.25)
         assert (m.kind, m.kind_order) == (true.kind, true.order)
         assert mac(m.shape, true.shape(X, Y, 19.85)) > 0.98
@@ -65,7 +65,8 @@ def test_bad_records_are_refused_with_the_reason(record):
 
 
 def test_ten_realisations_accuracy_and_predicted_scatter():
-    """f within 0.5 %, zeta within 25 %, MAC > 0.98 in every realisation; the predicted standard
+    """f within 0.15 %, zeta within 15 %, MAC > 0.98 in every realisation (docs/oma.md: 0.13 % and
+    11 % measured over these ten); the predicted standard
     deviations within a factor 2 of the scatter across realisations (whose own relative error
     over 10 draws is about 1 / sqrt(18) = 24 %)."""
     results = []
@@ -75,8 +76,8 @@ def test_ten_realisations_accuracy_and_predicted_scatter():
         modes = classify(est.modes_, Y)
         assert len(modes) == 4, seed
         for true, m in zip(MODES, modes, strict=True):
-            assert m.f_Hz == pytest.approx(true.f_Hz, rel=5e-3)
-            assert m.zeta == pytest.approx(true.zeta, rel=0.25)
+            assert m.f_Hz == pytest.approx(true.f_Hz, rel=1.5e-3)
+            assert m.zeta == pytest.approx(true.zeta, rel=0.15)
             assert (m.kind, m.kind_order) == (true.kind, true.order)
             assert mac(m.shape, true.shape(X, Y, 19.85)) > 0.98
         results.append([(m.f_Hz, m.f_std_Hz, m.zeta, m.zeta_std) for m in modes])

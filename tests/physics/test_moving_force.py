@@ -41,7 +41,9 @@ def crossing(grid, solver, speed, t):
 
 
 @pytest.mark.parametrize("zeta", [0.0, 0.02])
-def test_matches_fryba_within_one_percent_of_peak(zeta):
+def test_matches_fryba_within_half_a_percent_of_peak(zeta):
+    """docs/physics.md: the history within 0.07-0.4 % of the peak at the default grid, the DAF
+    within 0.11 % of the three-decimal table."""
     grid, _, solver = bare(zeta)
     for alpha_f, daf_ref in zip(ALPHA_F, DAF_TABLE[zeta], strict=True):
         v = alpha_f * 2 * F1 * SPAN_M
@@ -58,9 +60,9 @@ def test_matches_fryba_within_one_percent_of_peak(zeta):
             mass_kg_m=MASS_KG_M,
             zeta=zeta,
         )
-        assert np.abs(w - ref).max() <= 0.01 * np.abs(ref).max(), alpha_f
-        # the DAF table (3 decimals) within 1 %, sampled finely enough for the peak
-        assert w.max() / V0 == pytest.approx(daf_ref, rel=0.01), alpha_f
+        assert np.abs(w - ref).max() <= 0.005 * np.abs(ref).max(), alpha_f
+        # the DAF table (3 decimals), sampled finely enough for the peak
+        assert w.max() / V0 == pytest.approx(daf_ref, rel=1.5e-3), alpha_f
 
 
 def test_slow_crossing_tends_to_the_static_influence_line():
