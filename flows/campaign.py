@@ -41,7 +41,7 @@ def _sensitivity(
     from pipeline.calibration.sensitivity import Correlation, Peak, sobol_indices
     from pipeline.calibration.space import ParameterSpace
     from pipeline.physics.model import FAST, RECORD_KEYS
-    from stages.passage import PassageJob, write_sensitivity
+    from stages.jobs import PassageJob, write_sensitivity
 
     s = open_store(store, _run_id(), campaign=campaign, passage=passage)
     job = PassageJob(s, campaign, passage, Path(model), run_id=_run_id())

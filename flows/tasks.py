@@ -6,7 +6,6 @@ after a crash returns the stored results of what finished and runs only what is 
 from __future__ import annotations
 
 from datetime import timedelta
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -118,26 +117,28 @@ def passage(
     settings: dict,
     run_id: str,
 ) -> dict:
-    """Calibrate a model version on a passage (simulating it), write its ``calibrations`` and
-    ``ledger`` rows, diagnose the residual and write the ``diagnoses`` row."""
-    from pipeline.calibration.fit import calibrate
-    from pipeline.diagnosis import diagnose
-    from stages.passage import PassageJob, write_calibration, write_diagnosis
+    """The passage stages (:mod:`stages.passages`): calibrate a model version on a passage,
+    write its ``calibrations`` and ``ledger`` rows, diagnose the residual and write the
+    ``diagnoses`` row."""
+    from stages.passages import (
+        CalibrationSettings,
+        DiagnosisSettings,
+        calibrate_passage,
+        diagnose_passage,
+        open_passage,
+    )
 
     s = open_store(store, run_id, campaign=campaign, passage=passage)
-    job = PassageJob(s, campaign, passage, Path(model), run_id=run_id)
-    de = {k: v for k, v in (settings.get("de_options") or {}).items() if v is not None}
-    cal = calibrate(
-        job.model,
-        job.record,
+    job = open_passage(s, campaign, passage, model, run_id=run_id)
+    cal_settings = CalibrationSettings(
         seed=settings["seed"],
         identify=settings["identify"],
         richardson=settings["richardson"],
-        de_options=de or None,
+        de_options=settings.get("de_options"),
     )
-    entry = write_calibration(job, cal)
-    d = diagnose(job.model, job.record, cal, n_refit=settings["n_refit"], seed=settings["seed"])
-    write_diagnosis(job, d)
+    cal, entry = calibrate_passage(job, cal_settings)
+    diag_settings = DiagnosisSettings(n_refit=settings["n_refit"], seed=settings["seed"])
+    d = diagnose_passage(job, diag_settings, calibration=cal).diagnosis
     return {
         "passage": passage,
         "model_version": job.version.version_id,

@@ -17,28 +17,18 @@ import numpy as np
 import pyarrow as pa
 
 from ballast.commands.passages import (
-    PassageJob,
     find_passage,
     latest_calibration,
-    latest_calibration_params,
     passage_case,
     write_calibration,
 )
 from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.calibration.fit import calibrate, calibrate_joint
+from pipeline.calibration.fit import calibrate_joint
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.model_file import load_model_version
-from pipeline.signal.passage import PassageError
+from stages.passages import CalibrationSettings, calibrate_passage, open_passage
 from storage.delta import Store
-from storage.raw import NotInStore, campaign_manifest
-
-
-def _parent_values(job: PassageJob) -> dict[str, float] | None:
-    """The parent version's latest calibration on this passage: where the search starts."""
-    if not job.version.parent:
-        return None
-    params = latest_calibration_params(job.store, job.campaign, job.passage.id, job.version.parent)
-    return None if params is None else {k: v["value"] for k, v in params.items()}
+from storage.raw import campaign_manifest
 
 
 def _print(entry: dict) -> None:
@@ -63,25 +53,19 @@ def _print(entry: dict) -> None:
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Calibrate one passage, all of them, or all of them jointly."""
     store = Store(args.store)
-    try:
-        manifest = campaign_manifest(store, args.campaign)
-        ids = [p.id for p in manifest.passages] if args.all else [args.passage]
-        jobs = [PassageJob(store, args.campaign, pid, args.model) for pid in ids]
-        if args.joint:
-            if not args.all:
-                raise InputError("--joint needs --all (a joint fit spans the passages)")
-            joint = calibrate_joint(
-                [j.model for j in jobs], [j.record for j in jobs], seed=args.seed
-            )
-            cals = joint.passages
-        else:
-            cals = [
-                calibrate(j.model, j.record, seed=args.seed, start_values=_parent_values(j))
-                for j in jobs
-            ]
-    except (NotInStore, PassageError) as exc:
-        raise InputError(str(exc)) from None
-    out = [write_calibration(j, c, joint=args.joint) for j, c in zip(jobs, cals, strict=True)]
+    if args.joint and not args.all:
+        raise InputError("--joint needs --all (a joint fit spans the passages)")
+    manifest = campaign_manifest(store, args.campaign)
+    ids = [p.id for p in manifest.passages] if args.all else [args.passage]
+    jobs = [open_passage(store, args.campaign, pid, args.model) for pid in ids]
+    if args.joint:
+        joint = calibrate_joint([j.model for j in jobs], [j.record for j in jobs], seed=args.seed)
+        out = [
+            write_calibration(j, c, joint=True) for j, c in zip(jobs, joint.passages, strict=True)
+        ]
+    else:
+        settings = CalibrationSettings(seed=args.seed)
+        out = [calibrate_passage(j, settings)[1] for j in jobs]
     result: dict = {"passages": out} if args.all else dict(out[0])
     if args.joint:
         result["shared"] = joint.shared

@@ -20,7 +20,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 
-from ballast.commands.diagnose import diagnosis_figure
 from ballast.commands.oma import oma_stage, update_beam_stage
 from ballast.commands.passages import PassageJob, write_calibration, write_diagnosis
 from ballast.commands.report import write_report
@@ -30,6 +29,7 @@ from pipeline.diagnosis.loop import Round, diagnose_until_done
 from pipeline.synth.campaign import write_synthetic_campaign
 from pipeline.synth.demo import BASE_MODEL_TOML, DEMO_CAMPAIGN, demo_spec, hidden_effects
 from stages.ingest import ingest as ingest_stage
+from stages.passages import diagnosis_figure
 from storage.delta import Store
 
 

@@ -7,71 +7,25 @@ import argparse
 import math
 from pathlib import Path
 
-from ballast.commands.passages import (
-    PassageJob,
-    latest_calibration_params,
-    write_calibration,
-    write_diagnosis,
-)
 from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.calibration.fit import calibrate, evaluate
-from pipeline.diagnosis import Diagnosis, diagnose
 from pipeline.diagnosis.loop import add_effect
 from pipeline.physics.model_file import load_model_version
-from pipeline.report.figures import plot_diagnosis, plot_ledger
-from pipeline.signal.passage import PassageError
+from pipeline.report.figures import plot_ledger
+from stages.passages import DiagnosisSettings, diagnose_passage, open_passage
 from storage.delta import Store
-from storage.raw import NotInStore
-
-
-def _stored_calibration(job: PassageJob):
-    params = latest_calibration_params(
-        job.store, job.campaign, job.passage.id, job.version.version_id
-    )
-    if params is None:
-        return None
-    values = {k: v["value"] for k, v in params.items()}
-    fitted = [k for k, v in params.items() if v.get("fitted", v.get("std") is not None)]
-    std = {k: v["std"] for k, v in params.items() if v.get("std") is not None}
-    return evaluate(job.model, job.record, values, fitted, std)
-
-
-def diagnosis_figure(job: PassageJob, d: Diagnosis, simulated_m) -> Path:
-    """The diagnosis figure of a passage and version (measured, model, residual, windows)."""
-    return plot_diagnosis(
-        d,
-        job.record,
-        simulated_m,
-        job.figure_path("diagnosis"),
-        title=(
-            f"{job.campaign} {job.passage.id}, model {job.version.name}: error "
-            f"{d.error:.4g} ({d.error / d.noise_floor:.2f} x noise floor); verdict {d.verdict}"
-        ),
-    )
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     """Diagnose one passage under one model version (calibrating it first if needed)."""
     store = Store(args.store)
-    notes = []
-    try:
-        job = PassageJob(store, args.campaign, args.passage, args.model)
-        cal = _stored_calibration(job)
-        if cal is None:
-            notes.append(
-                "not calibrated yet: calibrated now (calibrations and ledger rows written)"
-            )
-            cal = calibrate(job.model, job.record, identify=False)
-            write_calibration(job, cal)
-        d = diagnose(job.model, job.record, cal, time_varying=not args.no_time_stepping)
-    except (NotInStore, PassageError) as exc:
-        raise InputError(str(exc)) from None
-    figure = diagnosis_figure(job, d, cal.simulated_m)
+    job = open_passage(store, args.campaign, args.passage, args.model)
+    result = diagnose_passage(job, DiagnosisSettings(time_varying=not args.no_time_stepping))
+    d, cal, figure = result.diagnosis, result.calibration, result.figure
     out = {
         "passage": job.passage.id,
         "model_version": job.version.version_id,
-        **write_diagnosis(job, d),
-        "notes": notes + cal.notes + d.notes,
+        **result.entry,
+        "notes": result.notes + cal.notes + d.notes,
         "figure": str(figure),
     }
     if args.json:

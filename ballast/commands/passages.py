@@ -1,6 +1,6 @@
-"""What the passage commands share; it lives in :mod:`stages.passage` (the flows use it too)."""
+"""What the passage commands share; it lives in :mod:`stages.jobs` (the flows use it too)."""
 
-from stages.passage import (  # noqa: F401
+from stages.jobs import (  # noqa: F401
     PassageJob,
     beam_EI,
     find_passage,

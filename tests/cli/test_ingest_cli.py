@@ -28,7 +28,8 @@ def test_json_keys_and_rerun(tiny_campaign, tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert set(out) >= {"campaign", "files", "qa", "store"}
-    assert {f["kind"] for f in out["files"]} == {"cbox", "sensortool", "miniseed", "manifest"}
+    kinds = {f["kind"] for f in out["files"]}
+    assert kinds == {"cbox", "cbox_sidecar", "sensortool", "miniseed", "manifest"}
     assert all(set(f) >= {"path", "sha256", "kind", "samples"} for f in out["files"])
     assert all(
         set(q) >= {"stream", "check", "value", "unit", "severity", "message"} for q in out["qa"]
