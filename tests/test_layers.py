@@ -43,3 +43,35 @@ def test_each_layer_imports_only_what_it_may(layer):
             if layer == "storage" and top == "pipeline" and name not in STORAGE_MAY_IMPORT:
                 bad.append(f"{path.relative_to(REPO)}: {name} (a use case in storage/)")
     assert not bad, bad
+
+
+def test_no_import_cycle_in_pipeline():
+    """Module-level imports inside pipeline/ form no cycle (function-level ones are not needed
+    to break any)."""
+    graph = {}
+    for path in sorted((REPO / "pipeline").rglob("*.py")):
+        mod = ".".join(path.relative_to(REPO).with_suffix("").parts).removesuffix(".__init__")
+        tree = ast.parse(path.read_text(), str(path))
+        deps = set()
+        for node in tree.body:  # module level only
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                deps.add(node.module)
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names)
+        # a package importing its own submodules (``from pkg import sub``) is no cycle
+        graph[mod] = {d for d in deps if d.startswith("pipeline.") and d != mod}
+    cycles = []
+
+    def visit(mod, stack):
+        for dep in graph.get(mod, ()):
+            if dep in stack:
+                cycles.append([*stack[stack.index(dep) :], dep])
+            elif dep not in done:
+                visit(dep, [*stack, dep])
+        done.add(mod)
+
+    done: set[str] = set()
+    for mod in graph:
+        if mod not in done:
+            visit(mod, [mod])
+    assert not cycles, cycles

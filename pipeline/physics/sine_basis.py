@@ -12,14 +12,10 @@ rotational restraints do not, and fall back to the dense forms of :mod:`lti`.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from pipeline.physics.assembly import System
-
-if TYPE_CHECKING:
-    from pipeline.physics.lti import ModalForm
+from pipeline.physics.modal_form import ModalForm
 
 #: Relative size of the coupling between wavenumbers below which a system counts as decoupled.
 DECOUPLED_RTOL = 1e-10
@@ -57,8 +53,6 @@ def sine_blocks(system: System) -> tuple[np.ndarray, ...] | None:
 def from_sine_basis(system: System) -> ModalForm | None:
     """The complex modal form through the sine-basis decoupling, or ``None`` if it does not
     apply (see the module docstring)."""
-    from pipeline.physics.lti import ModalForm
-
     parts = sine_blocks(system)
     if parts is None:
         return None

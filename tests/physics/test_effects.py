@@ -8,7 +8,7 @@ import pytest
 from pipeline.physics import paper
 from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.effects import Effect, EffectError, get_effect, registered_effects
-from pipeline.physics.lti import ModalForm
+from pipeline.physics.modal_form import ModalForm
 from pipeline.physics.model import Model
 
 T = np.arange(-0.3, 6.8, 1e-3)

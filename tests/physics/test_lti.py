@@ -6,7 +6,8 @@ import pytest
 from pipeline.physics import paper
 from pipeline.physics.assembly import Beam, StructureSpec, assemble
 from pipeline.physics.fd import Grid
-from pipeline.physics.lti import ExactSolver, ModalForm, simulate_ivp, state_matrices
+from pipeline.physics.lti import ExactSolver, simulate_ivp, state_matrices
+from pipeline.physics.modal_form import ModalForm
 from pipeline.physics.trains import nodal_loads, paper_train
 
 GRID = Grid(paper.SPAN_M, 40)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pipeline.physics import paper
-from pipeline.physics.lti import ExactSolver, ModalForm, state_matrices
+from pipeline.physics.lti import ExactSolver, state_matrices
+from pipeline.physics.modal_form import ModalForm
 from pipeline.physics.model import FAST, Model
 from pipeline.physics.sine_basis import from_sine_basis, sine_blocks
 
