@@ -10,7 +10,6 @@ import numpy as np
 from ballast.commands import diagnose
 from ballast.commands.passages import find_passage, passage_case
 from ballast.output import InputError, add_store_argument, emit_json, progress_bar
-from pipeline.diagnosis.ranking import BUILT_IN
 from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
 from pipeline.physics.effects.contract import check_effect
@@ -56,7 +55,7 @@ def cmd_model_check(args: argparse.Namespace) -> int:
     }
     if model is not None:
         out["h_m"] = model.grid.h
-    user = [cls for cls, _ in version.effects if cls.__module__ != BUILT_IN]
+    user = [cls for cls, _ in version.effects if not cls.builtin]
     out["contract"] = {cls.name: check_effect(cls, paper.paper_case()) for cls in user}
     broken = {k: v for k, v in out["contract"].items() if v}
     if broken:

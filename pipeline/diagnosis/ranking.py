@@ -68,9 +68,6 @@ class Candidate:
         }
 
 
-BUILT_IN = "pipeline.physics.effects.library"
-
-
 def absent_effects(model: Model, notes: list[str] | None = None) -> list[type[Effect]]:
     """Registered effects the model lacks and could take (requirements met); a user's effect
     (from a plugin or an entry point) must first keep the contract, else it is left out with a
@@ -84,7 +81,7 @@ def absent_effects(model: Model, notes: list[str] | None = None) -> list[type[Ef
             model.with_effect(cls)
         except EffectError:
             continue
-        if cls.__module__ != BUILT_IN:
+        if not cls.builtin:
             problems = check_effect(cls, model.case)
             if problems:
                 if notes is not None:

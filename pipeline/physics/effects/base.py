@@ -170,6 +170,10 @@ class Effect:
     signature: ClassVar[str] = ""
     requires: ClassVar[tuple[str, ...]] = ()
     time_varying: ClassVar[bool] = False
+    #: True for the library's own effects (pipeline/physics/effects/library.py); a user's
+    #: effect must keep the contract (:mod:`pipeline.physics.effects.contract`) before the
+    #: diagnosis scans it
+    builtin: ClassVar[bool] = False
 
     def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
         """Change the structure spec (default: unchanged)."""

@@ -17,7 +17,13 @@ from pipeline.physics.assembly import StructureSpec
 from pipeline.physics.effects.base import Effect, LoadCase, Param, register
 
 
-@register
+def builtin(cls: type[Effect]) -> type[Effect]:
+    """Register a library effect (marked :attr:`Effect.builtin`)."""
+    cls.builtin = True
+    return register(cls)
+
+
+@builtin
 @dataclass(frozen=True)
 class BridgeDamping(Effect):
     """Rayleigh damping of the bridge with equal ratio at bending modes 1 and 3."""
@@ -35,7 +41,7 @@ class BridgeDamping(Effect):
         return spec.with_(bridge_zeta=p["zeta"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class BallastCoupling(Effect):
     """The track as a second beam on a distributed Kelvin-Voigt ballast layer (the TTBI)."""
@@ -71,7 +77,7 @@ class BallastCoupling(Effect):
         return spec.with_(layer_kf_Pa=p["kf_Pa"], layer_cf_Pas=p["cf_Pas"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class ElasticBearings(Effect):
     """Vertical springs of compliance 1/k at both supports."""
@@ -92,7 +98,7 @@ class ElasticBearings(Effect):
         return spec.with_(bearing_compliance_m_N=p["compliance_m_N"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class RotationalRestraint(Effect):
     """Partial fixity: a rotational spring at each support."""
@@ -114,7 +120,7 @@ class RotationalRestraint(Effect):
         return spec.with_(k_theta_Nm_rad=p["k_theta_Nm_rad"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class AxleLoads(Effect):
     """The manifest's axles instead of the lumped junction forces."""
@@ -131,7 +137,7 @@ class AxleLoads(Effect):
         return case.with_(axles=True)
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class LoadDispersion(Effect):
     """Each force spread uniformly along the deck by rail, sleepers and ballast."""
@@ -146,7 +152,7 @@ class LoadDispersion(Effect):
         return case.with_(spread_m=p["spread_m"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class LoadScale(Effect):
     """The train's weight differs from the manifest's by a factor."""
@@ -161,7 +167,7 @@ class LoadScale(Effect):
         return case.with_(scale=case.scale * p["scale"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class SpeedError(Effect):
     """The true speed differs from the manifest's by a factor."""
@@ -190,7 +196,7 @@ class SpeedError(Effect):
         return case.with_(speed_m_s=case.speed_m_s * p["speed_factor"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class SensorDrift(Effect):
     """A laser's linear drift, from the train's entry (the constant part is the base model's
@@ -209,7 +215,7 @@ class SensorDrift(Effect):
         return w_m + (p["drift_m_s"] * t_s)[None, :]
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class TrainMass(Effect):
     """The axles' mass moving with them: the train's inertia on the deck."""
@@ -238,7 +244,7 @@ class TrainMass(Effect):
         return case.with_(mass_fraction=p["mass_fraction"])
 
 
-@register
+@builtin
 @dataclass(frozen=True)
 class VehicleSuspension(Effect):
     """Sprung car bodies on the moving axles (a quarter-car per load point)."""
