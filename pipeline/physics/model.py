@@ -250,6 +250,12 @@ class Model:
         self._solvers: OrderedDict[StructureSpec, ExactSolver] = OrderedDict()
 
     def _check_requirements(self, cls: type[Effect]) -> None:
+        for other in self.effects:
+            if other.name in cls.conflicts or cls.name in other.conflicts:
+                raise EffectError(
+                    f"effect {cls.name!r} cannot be combined with {other.name!r} (declared in "
+                    f"{(cls if other.name in cls.conflicts else other).name!r}'s conflicts)"
+                )
         for need in cls.requires:
             if need == "track" and self.case.track is None:
                 raise EffectError(
@@ -459,8 +465,8 @@ class Model:
         if riders.active:
             if forces.spread_m > 0:
                 raise EffectError(
-                    "load_dispersion cannot be combined with train_mass or vehicle_suspension "
-                    "(the time-varying path loads points)"
+                    "a load spread cannot be combined with masses or bodies moving with the "
+                    "loads (the time-varying path loads points)"
                 )
             try:
                 w = simulate_time_varying(

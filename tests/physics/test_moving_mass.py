@@ -83,9 +83,13 @@ def test_time_varying_effects_through_the_model_and_their_limits():
     y = m.simulate(t, {"base.t_entry_s": 0.2, "train_mass.mass_fraction": 0.3})[0]
     y0 = m.simulate(t, {"base.t_entry_s": 0.2, "train_mass.mass_fraction": 0.0})[0]
     assert np.abs(y - y0).max() > NOISE_M
-    bad = Model(paper.paper_case(), ["elastic_bearings", "train_mass"])
-    with pytest.raises(EffectError, match="decouples in the sine basis"):
-        bad.simulate(t, {"base.t_entry_s": 0.2})
-    spread = Model(paper.paper_case(), ["load_dispersion", "vehicle_suspension"])
-    with pytest.raises(EffectError, match="load_dispersion cannot be combined"):
-        spread.simulate(t, {"base.t_entry_s": 0.2})
+    # declared conflicts: refused when the model is built, in either order (the time-stepping
+    # path loads points on a structure that decouples in the sine basis)
+    for effects in (
+        ["load_dispersion", "vehicle_suspension"],
+        ["train_mass", "load_dispersion"],
+        ["elastic_bearings", "train_mass"],
+        ["vehicle_suspension", "rotational_restraint"],
+    ):
+        with pytest.raises(EffectError, match="cannot be combined with"):
+            Model(paper.paper_case(), effects)

@@ -174,6 +174,8 @@ class Effect:
     #: effect must keep the contract (:mod:`pipeline.physics.effects.contract`) before the
     #: diagnosis scans it
     builtin: ClassVar[bool] = False
+    #: effects this one cannot be combined with in a model (either side may declare it)
+    conflicts: ClassVar[tuple[str, ...]] = ()
 
     def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
         """Change the structure spec (default: unchanged)."""
@@ -222,6 +224,7 @@ class Effect:
             "summary": cls.summary,
             "signature": cls.signature,
             "time_varying": cls.time_varying,
+            "conflicts": list(cls.conflicts),
             "params": [
                 {
                     "name": p.name,

@@ -94,6 +94,9 @@ class ElasticBearings(Effect):
         "(windows: transit_k, band: quasi_static)"
     )
 
+    #: the time-stepping path needs a structure that decouples in the sine basis
+    conflicts = ("train_mass", "vehicle_suspension")
+
     def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
         return spec.with_(bearing_compliance_m_N=p["compliance_m_N"])
 
@@ -115,6 +118,9 @@ class RotationalRestraint(Effect):
         "a shallower midspan trough and a higher f1; hogging near the supports "
         "(windows: transit_k, band: quasi_static)"
     )
+
+    #: the time-stepping path needs a structure that decouples in the sine basis
+    conflicts = ("train_mass", "vehicle_suspension")
 
     def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
         return spec.with_(k_theta_Nm_rad=p["k_theta_Nm_rad"])
@@ -147,6 +153,8 @@ class LoadDispersion(Effect):
     params = (Param("spread_m", "m", 1.0, (0.0, 5.0), 0.0, "width of the spread"),)
     summary = "each axle load spread uniformly over a length of deck"
     signature = "rounds the peaks as loads enter and leave (windows: transit_k, band: higher)"
+    #: the time-stepping path loads points
+    conflicts = ("train_mass", "vehicle_suspension")
 
     def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
         return case.with_(spread_m=p["spread_m"])
