@@ -149,7 +149,9 @@ def diagnose_passage(
         time_varying=settings.time_varying,
     )
     figure = diagnosis_figure(job, d, cal.simulated_m)
-    return PassageDiagnosis(d, cal, write_diagnosis(job, d), figure, notes)
+    return PassageDiagnosis(
+        diagnosis=d, calibration=cal, entry=write_diagnosis(job, d), figure=figure, notes=notes
+    )
 
 
 def diagnosis_figure(job: PassageJob, d: Diagnosis, simulated_m) -> Path:

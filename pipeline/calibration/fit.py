@@ -404,21 +404,21 @@ def calibrate(
             seed=seed,
         )
     return Calibration(
-        values,
-        std_d,
-        list(space.keys),
-        error_eq25(record.w_m, sim),
-        cosine_eq19(record.w_m, sim),
-        noise_floor(record.w_m, record.noise_std_m),
-        sim,
-        n_eff,
-        nfev,
-        method,
-        seed,
-        uncertainty,
-        verdicts,
-        notes,
-        space.as_dict(shift),
+        values=values,
+        std=std_d,
+        fitted=list(space.keys),
+        error=error_eq25(record.w_m, sim),
+        correlation=cosine_eq19(record.w_m, sim),
+        noise_floor=noise_floor(record.w_m, record.noise_std_m),
+        simulated_m=sim,
+        n_eff=n_eff,
+        nfev=nfev,
+        method=method,
+        seed=seed,
+        uncertainty=uncertainty,
+        verdicts=verdicts,
+        notes=notes,
+        discretization_shift=space.as_dict(shift),
     )
 
 
@@ -436,15 +436,15 @@ def evaluate(
     sim = (4.0 * model.with_dx(model.grid.h / 2).simulate(record.t_s, v)[0] - sim) / 3.0
     ok = np.isfinite(record.w_m)
     return Calibration(
-        v,
-        dict(std or {}),
-        list(fitted),
-        error_eq25(record.w_m, sim),
-        cosine_eq19(record.w_m, sim),
-        noise_floor(record.w_m, record.noise_std_m),
-        sim,
-        _n_eff((sim - record.w_m)[ok]),
-        2,
+        values=v,
+        std=dict(std or {}),
+        fitted=list(fitted),
+        error=error_eq25(record.w_m, sim),
+        correlation=cosine_eq19(record.w_m, sim),
+        noise_floor=noise_floor(record.w_m, record.noise_std_m),
+        simulated_m=sim,
+        n_eff=_n_eff((sim - record.w_m)[ok]),
+        nfev=2,
         notes=list(model.notes),
     )
 
@@ -577,17 +577,23 @@ def calibrate_joint(
         ok = np.isfinite(r.w_m)
         passages.append(
             Calibration(
-                v,
-                sd,
-                list(fitted),
-                error_eq25(r.w_m, s),
-                cosine_eq19(r.w_m, s),
-                noise_floor(r.w_m, r.noise_std_m),
-                s,
-                _n_eff((s - r.w_m)[ok]),
-                res.nfev,
-                method,
-                seed,
+                values=v,
+                std=sd,
+                fitted=list(fitted),
+                error=error_eq25(r.w_m, s),
+                correlation=cosine_eq19(r.w_m, s),
+                noise_floor=noise_floor(r.w_m, r.noise_std_m),
+                simulated_m=s,
+                n_eff=_n_eff((s - r.w_m)[ok]),
+                nfev=res.nfev,
+                method=method,
+                seed=seed,
             )
         )
-    return JointCalibration(shared, space.as_dict(space.from_unit(res.x)), std, passages, res.nfev)
+    return JointCalibration(
+        shared=shared,
+        values=space.as_dict(space.from_unit(res.x)),
+        std=std,
+        passages=passages,
+        nfev=res.nfev,
+    )
