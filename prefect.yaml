@@ -17,16 +17,16 @@ definitions:
 
 deployments:
   - name: ballast
-    entrypoint: flows/stages.py:ingest_campaign
+    entrypoint: flows/stage_flows.py:ingest_campaign
     work_pool: *pool
   - name: ballast
-    entrypoint: flows/stages.py:identify_modes
+    entrypoint: flows/stage_flows.py:identify_modes
     work_pool: *pool
   - name: ballast
-    entrypoint: flows/stages.py:update_beam
+    entrypoint: flows/stage_flows.py:update_beam
     work_pool: *pool
   - name: ballast
-    entrypoint: flows/stages.py:process_passage
+    entrypoint: flows/stage_flows.py:process_passage
     work_pool: *pool
   - name: ballast
     entrypoint: flows/campaign.py:process_campaign
@@ -39,7 +39,7 @@ deployments:
       - cron: "*/30 * * * *"
     work_pool: *pool
   - name: ballast
-    entrypoint: flows/stages.py:maintain_store
+    entrypoint: flows/stage_flows.py:maintain_store
     schedules:
       - cron: "0 3 * * 0"
     work_pool: *pool

@@ -19,7 +19,7 @@ from prefect.states import Failed
 
 from flows import tasks
 from flows.common import campaign_task_runner, model_file, open_store
-from flows.stages import OMA, _run_id, passage_settings
+from flows.stage_flows import OMA, _run_id, passage_settings
 from stages.errors import StageInputError
 from stages.modes import OmaSettings
 

@@ -23,7 +23,7 @@ MAINTAIN_CRON = "0 3 * * 0"
 def deployments(campaigns: str | None = None, cron: str | None = None) -> list:
     """The runner deployments this process serves."""
     from flows.campaign import process_campaign
-    from flows.stages import (
+    from flows.stage_flows import (
         identify_modes,
         ingest_campaign,
         maintain_store,

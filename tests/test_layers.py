@@ -75,3 +75,11 @@ def test_no_import_cycle_in_pipeline():
         if mod not in done:
             visit(mod, [mod])
     assert not cycles, cycles
+
+
+def test_no_flow_module_shadows_a_top_level_package():
+    """Prefect loads a deployment's entrypoint with its folder on sys.path: a module in flows/
+    named like a top-level package would shadow it in every deployed run."""
+    tops = {p.parent.name for p in REPO.glob("*/__init__.py")}
+    shadows = sorted(p.stem for p in (REPO / "flows").glob("*.py") if p.stem in tops)
+    assert not shadows, shadows

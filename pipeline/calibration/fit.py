@@ -210,7 +210,9 @@ def _richardson_polish(
     grid's Jacobian.  Where the extrapolation is not exactly second order (the time-stepping
     path also carries Newmark's error in time) that step stops short of the extrapolated
     misfit's minimum, and a calibration with a parameter held could report a smaller error than
-    the free one: on the reference record ``train_mass``, 0.55 % smaller with EI held.
+    the free one: on the reference record ``train_mass``, 0.55 % smaller with EI held.  Used for
+    time-stepping models only: on the exact solver's path the one step changes the error by
+    less than 1e-6 of itself on the reference records checked.
     """
     record = exact.records[0]
     ok = np.isfinite(record.w_m)
@@ -345,7 +347,8 @@ def calibrate(
     start, space = _start_and_space(model, record, fit, t_entry_window_s)
     start.update({k: float(v) for k, v in (start_values or {}).items() if k in start})
     notes = list(model.notes)
-    if any(cls.time_varying for cls in model.effects):
+    varying = any(cls.time_varying for cls in model.effects)
+    if varying:
         # one run of the time-stepping path costs a second: no global search, and the
         # truncated solver is the same path, so no second polish either
         if method == "global":
@@ -379,8 +382,12 @@ def calibrate(
     ok = np.isfinite(record.w_m)
     if richardson:
         fine = _Residual([model.with_dx(model.grid.h / 2)], [record], space, assign)
-        best, sim = _richardson_polish(exact, fine, space.to_unit(best))
-        shift = best - space.from_unit(res.x)
+        if varying:
+            best, sim = _richardson_polish(exact, fine, space.to_unit(best))
+            shift = best - space.from_unit(res.x)
+        else:  # second order in h: the one step is enough (docs/calibration.md)
+            x_best = space.to_unit(best)
+            sim = (4.0 * fine.simulate(x_best)[0] - exact.simulate(x_best)[0]) / 3.0
     else:
         sim = exact.simulate(res.x)[0]
     values = {**start, **space.as_dict(best)}
@@ -392,7 +399,6 @@ def calibrate(
     std_d = space.as_dict(std)
     verdicts = {}
     if identify:
-        varying = any(cls.time_varying for cls in model.effects)
         verdicts = identifiability(
             model.with_truncation(FAST),
             _decimated(record) if varying else record,  # a time-stepping run costs a second
