@@ -211,35 +211,34 @@ def _richardson_polish(
     path also carries Newmark's error in time) that step stops short of the extrapolated
     misfit's minimum, and a calibration with a parameter held could report a smaller error than
     the free one: on the reference record ``train_mass``, 0.55 % smaller with EI held.  Used for
-    time-stepping models only: on the exact solver's path the one step changes the error by
-    less than 1e-6 of itself on the reference records checked.
+    time-stepping models only: on the exact solver's path (second order in h) the polish left
+    the error of ``damping_2`` unchanged to seven digits.
     """
     record = exact.records[0]
     ok = np.isfinite(record.w_m)
 
-    def residual(x_unit: np.ndarray) -> np.ndarray:
+    def extrapolated(x_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sim = (4.0 * fine.simulate(x_unit)[0] - exact.simulate(x_unit)[0]) / 3.0
-        return (sim - record.w_m)[ok] / record.noise_std_m
+        return sim, (sim - record.w_m)[ok] / record.noise_std_m
 
     x = np.clip(x, 0.0, 1.0)
-    r = residual(x)
+    sim, r = extrapolated(x)
     for _ in range(RICHARDSON_STEPS):
         jac = np.empty((r.size, x.size))
         for j in range(x.size):
             h = RICHARDSON_FD if x[j] + RICHARDSON_FD <= 1.0 else -RICHARDSON_FD
             xj = x.copy()
             xj[j] += h
-            jac[:, j] = (residual(xj) - r) / h
+            jac[:, j] = (extrapolated(xj)[1] - r) / h
         step, *_ = np.linalg.lstsq(jac, -r, rcond=None)
         for a in RICHARDSON_FRACTIONS:
             x_new = np.clip(x + a * step, 0.0, 1.0)
-            r_new = residual(x_new)
+            sim_new, r_new = extrapolated(x_new)
             if r_new @ r_new < r @ r:
                 break
         else:
             break
-        x, r = x_new, r_new
-    sim = (4.0 * fine.simulate(x)[0] - exact.simulate(x)[0]) / 3.0
+        x, sim, r = x_new, sim_new, r_new
     return exact.space.from_unit(x), sim
 
 

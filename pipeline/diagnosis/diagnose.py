@@ -218,13 +218,15 @@ def diagnose(
     chi0 = _whitened_chi2(whiten, residual)
     n_eff = max(len(residual) - 1, 1)
     best: tuple[float, Candidate, Calibration] | None = None
+    complete = COMPLETE_RATIO * calibration.noise_floor
+    far = calibration.error > complete
     promising = [c for c in candidates if c.p_value < REFIT_P]
-    if calibration.error > COMPLETE_RATIO * calibration.noise_floor:
+    if far:
         promising = promising or candidates  # far from the noise: the best few, whatever
     else:
         # near the noise the steps are small and the linearised one predicts the refit
         promising = [c for c in promising if _may_be_practical(c, calibration)]
-    # the best-ranked time-stepping candidate is refitted too
+    # the time-stepping candidates are refitted last (below), the best-ranked one at most
     varying = [c for c in promising if get_effect(c.effect).time_varying]
     fixed = [c for c in promising if not get_effect(c.effect).time_varying]
     # a multimodal effect's linearised score says little about what its refit will find
@@ -271,17 +273,15 @@ def diagnose(
 
     for cand in chosen:
         judge(cand, refit_with(cand, "local"))
-    if best is None and calibration.error > COMPLETE_RATIO * calibration.noise_floor:
-        fixed = [c for c in chosen if not get_effect(c.effect).time_varying]
-        profiled = [c for c in fixed if _profiled(c.effect)]
-        retry = profiled + [c for c in fixed if c not in profiled][:GLOBAL_RETRIES]
+    if best is None and far:
+        profiled = [c for c in chosen if _profiled(c.effect)]  # chosen: time-invariant only
+        retry = profiled + [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
         for cand in retry:
             wide = global_refit(model, cand.effect, record, values, seed)
             if wide.error < cand.refit_error:
                 judge(cand, wide)
-    # a time-stepping refit costs a hundred runs of a second each: only when no time-invariant
-    # effect has brought the record to the noise
-    complete = COMPLETE_RATIO * calibration.noise_floor
+    # a time-stepping refit costs about a hundred runs of half a second: only when no
+    # time-invariant effect has brought the record to the noise
     if best is None or best[2].error > complete:
         for cand in varying[:N_TIME_VARYING]:
             judge(cand, refit_with(cand, "local"))

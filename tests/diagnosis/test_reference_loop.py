@@ -19,7 +19,12 @@ import math
 
 import pytest
 
-from pipeline.diagnosis.diagnose import COMPLETE_RATIO
+from pipeline.diagnosis.diagnose import (
+    COMPLETE_RATIO,
+    LINEAR_MARGIN,
+    PRACTICAL_FLOORS,
+    explained_floors,
+)
 from pipeline.physics.effects import get_effect
 from tests.diagnosis.reference import HELD_RTOL, held_at_truth, load_case, run_loop
 
@@ -87,6 +92,13 @@ def test_nothing_hidden_in_a_reference_record_gives_none(tmp_path):
     rounds = run_loop(rc, tmp_path, time_varying=False)
     assert verdicts(rounds) == ["none"], rounds[0].diagnosis.reason
     assert_reaches_its_optimum(rc, rounds[0])
+    # near the noise only candidates whose linearised step could pass the practical rule are
+    # refitted (on a time-stepping parent each refit costs a minute)
+    cal = rounds[0].calibration
+    for c in rounds[0].diagnosis.candidates:
+        if math.isfinite(c.refit_error):
+            gain = explained_floors(cal.error, c.expected_error, cal.noise_floor)
+            assert gain >= LINEAR_MARGIN * PRACTICAL_FLOORS, c.as_json()
 
 
 @pytest.mark.slow
