@@ -1,6 +1,7 @@
 # The ballast stack: Postgres, the Prefect server, MinIO (the results store, s3://), a bucket
 # init job, a one-shot deploy job, a process worker from the project image, and (profile
 # "dask") a Dask scheduler and workers. Secrets come from .env (see .env.example); none here.
+# Without Docker, flows/local_stack.py starts the same services from packages, one to one.
 #   cp .env.example .env   # set the passwords
 #   docker compose up -d                  # threads in the worker
 #   docker compose --profile dask up -d   # with BALLAST_DASK_ADDRESS=tcp://dask-scheduler:8786
@@ -100,6 +101,7 @@ services:
     working_dir: /app
     environment:
       <<: *prefect-client
+      BALLAST_CAMPAIGNS: /data/campaigns  # the watched folder prefect.yaml's watch deploys
     depends_on:
       prefect-server:
         condition: service_healthy

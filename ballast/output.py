@@ -3,9 +3,17 @@ on stderr."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
+import os
+import re
 import sys
+import tempfile
+import traceback
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -40,3 +48,109 @@ def progress_bar(total: int, desc: str) -> tqdm:
 def add_store_argument(parser) -> None:
     """``--store DIR``, defaulting to ``$BALLAST_STORE`` or ``./ballast-store``."""
     parser.add_argument("--store", help="store folder (default $BALLAST_STORE or ./ballast-store)")
+
+
+def check_store(store: str | None, *, writes: bool) -> None:
+    """Refuse, before any work, a store path that is a file or (for a command that writes)
+    a store that cannot be written.
+
+    Parameters
+    ----------
+    store : str or None
+        ``--store`` as given (None: ``$BALLAST_STORE`` or ``./ballast-store``).
+    writes : bool
+        Whether the command writes to the store.
+
+    Raises
+    ------
+    InputError
+        Naming the path and what is wrong with it.
+    """
+    from storage.delta import default_root, is_remote
+
+    root = store if store is not None else default_root()
+    if is_remote(root):
+        return
+    path = Path(root)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"--store {root}: is a file, not a store folder")
+    if not writes:
+        return
+    at = path
+    while not at.exists() and at != at.parent:
+        at = at.parent
+    if not at.is_dir():
+        raise InputError(f"--store {root}: {at} is a file, so the store folder cannot be made")
+    for folder in [at, *(path / sub for sub in ("raw", "results", "mcap"))]:
+        if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(
+                f"--store {root}: {folder} is read-only; nothing was computed or written "
+                "(give a writable --store)"
+            )
+
+
+_OS_ERROR_IN_TEXT = re.compile(r"os error (\d+)")
+
+
+def os_errno(exc: BaseException) -> int | None:
+    """The errno of an OSError, or the ``(os error N)`` a Delta Lake error quotes."""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        return exc.errno
+    m = _OS_ERROR_IN_TEXT.search(str(exc))
+    return int(m.group(1)) if m else None
+
+
+def _short(name: object) -> str:
+    text = os.fsdecode(name) if isinstance(name, str | bytes) else str(name)
+    if len(text) <= 120:
+        return text
+    return f"{text[:60]}...{text[-40:]} ({len(text)} characters)"
+
+
+def describe_os_error(exc: BaseException, store: str | None = None) -> str:
+    """What an operating-system failure means for the user, naming the file (or, when the
+    error names none, the store being written)."""
+    code = os_errno(exc)
+    name = getattr(exc, "filename", None)
+    if name is None and store is not None:
+        name = f"writing to the store {store}"
+    where = f"{_short(name)}: " if name is not None else ""
+    reasons = {
+        errno.ENAMETOOLONG: "file name too long (at most 255 bytes a name, 4096 a path)",
+        errno.ENOSPC: "no space left on the device",
+        errno.EDQUOT: "disk quota exceeded",
+        errno.EROFS: "read-only file system",
+        errno.EACCES: "permission denied",
+        errno.EPERM: "operation not permitted",
+        errno.ENOTDIR: "a part of this path is a file, not a folder",
+        errno.EISDIR: "is a folder, not a file",
+        errno.ENOENT: "no such file or folder",
+        errno.EEXIST: "already exists (and is not what was expected)",
+    }
+    reason = reasons.get(code) or getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+    tail = ""
+    if code in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM):
+        tail = "; the store keeps its last complete version (fix this and re-run)"
+    return f"{where}{reason}{tail}"
+
+
+def crash_log_dir() -> Path:
+    """Where internal-error tracebacks go: ``$BALLAST_LOG_DIR`` or ``<tmp>/ballast-logs``."""
+    return Path(os.environ.get("BALLAST_LOG_DIR") or Path(tempfile.gettempdir()) / "ballast-logs")
+
+
+def write_crash_log(command: str, argv: Sequence[str]) -> Path | str:
+    """Write the current exception's traceback to a new log file; returns its path."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
+    text = f"{command} {' '.join(map(str, argv))}\n\n{traceback.format_exc()}"
+    try:
+        folder = crash_log_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"crash-{stamp}-{os.getpid()}.log"
+        path.write_text(text)
+        return path
+    except OSError:
+        fd, name = tempfile.mkstemp(prefix=f"ballast-crash-{stamp}-", suffix=".log")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        return name

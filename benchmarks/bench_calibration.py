@@ -68,7 +68,7 @@ def _rk45_seconds_per_run(model, t: np.ndarray, window_s: float = 0.3) -> float:
     system = model.system(v)
     a, g = state_matrices(system)
     lc = model.load_case(v)
-    forces = lc.forces()
+    forces = lc.forces
 
     def rhs(tt, z):
         u = nodal_loads(forces, lc.speed_m_s, np.array([tt - T_ENTRY_S]), model.grid.x_nodes)[:, 0]

@@ -90,7 +90,7 @@ def main() -> None:
     model = Model(paper.paper_case(), ["bridge_damping"])
     v = model.values({"base.t_entry_s": 0.0})
     lc = model.load_case(v)
-    forces, speed = lc.forces(), lc.speed_m_s
+    forces, speed = lc.forces, lc.speed_m_s
     system = model.system(v)
     x_out = np.array([paper.MIDSPAN_M])
     t = np.arange(0.0, clearing_time_s(forces, speed, model.case.span_m) + 1.0, 1e-3)

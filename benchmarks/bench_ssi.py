@@ -2,14 +2,21 @@
 records: time, peak memory, and the identified f, zeta and MAC side by side.
 
 Records: a synthetic 14-channel, 20-minute, 200 Hz record with known modes (two bending, two
-torsion, the close pair at 8.61 and 9.0 Hz), and the real Palisaden record of ../shared/data.
-Same settings for everyone: decimation to 100 Hz (20 Hz for Palisaden), block rows 15 (30),
-orders up to 30, uncertainty from 70 blocks (pyOMA2: ``calc_unc`` with ``nb = 70``; koma has
-none).  pyOMA2 and koma select modes by hand (``mpe`` at given frequencies, here the truth's),
-ours automatically.
+torsion, the close pair at 8.61 and 9.0 Hz), and the real Palisaden record (6 channels, 90
+minutes, 100 Hz) of the shared data folder. Two rounds:
+
+- ``fixed``: the same given settings for everyone: decimation to 100 Hz (20 Hz for
+  Palisaden), block rows 15 (30), orders up to 30, uncertainty from 70 blocks;
+- ``auto``: ours chooses its settings from the record (``identify_modes`` without options:
+  the spectrum, the order search and the uncertainty are all in its time); the peers then
+  run with the settings ours chose (decimation, block rows, largest order, blocks).
+
+pyOMA2 computes the uncertainty (``calc_unc`` with ``nb`` blocks); koma has none. pyOMA2 and
+koma select modes by hand (``mpe`` at given frequencies, here the truth's), ours
+automatically. Every tool runs with the same number of BLAS threads (``--blas-threads``).
 
 Run by hand: ``pip install pyoma-2 koma-python`` (the ``bench`` extra), then
-``python benchmarks/bench_ssi.py [--json]``.
+``python benchmarks/bench_ssi.py [--json] [--blas-threads 1]``.
 """
 
 from __future__ import annotations
@@ -22,8 +29,10 @@ from pathlib import Path
 
 import numpy as np
 import scipy.signal
+from threadpoolctl import threadpool_limits
 
 from pipeline.oma.estimator import SSICov
+from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import mac
 from pipeline.synth.ambient import DECK_MODES as MODES
 from pipeline.synth.ambient import chain_records, two_rows
@@ -41,12 +50,17 @@ def timed(fn):
     return out, dt, peak / 2**20
 
 
-def ours(y, fs, i, order, dec, band):
-    e = SSICov(i=i, max_order=order, n_blocks=70, decimate=dec, band_Hz=band).fit(y, fs)
+def ours(y, fs, i, order, dec, band, nb=70):
+    e = SSICov(i=i, max_order=order, n_blocks=nb, decimate=dec, band_Hz=band).fit(y, fs)
     return [(m.f_Hz, m.zeta, m.shape_complex, m.f_std_Hz) for m in e.modes_]
 
 
-def pyoma(y, fs, i, order, dec, band, sel):
+def ours_auto(y, fs):
+    r = identify_modes(y, fs, [str(k) for k in range(len(y))], np.zeros(len(y)))
+    return [(m.f_Hz, m.zeta, m.shape_complex, m.f_std_Hz) for m in r.modes], r.settings
+
+
+def pyoma(y, fs, i, order, dec, band, nb, sel):
     from pyoma2.algorithms import SSI, SSIRunParams
     from pyoma2.setup import SingleSetup
 
@@ -58,7 +72,7 @@ def pyoma(y, fs, i, order, dec, band, sel):
         ss.decimate_data(q=dec)
     alg = SSI(
         name="ssi",
-        run_params=SSIRunParams(br=i, method="cov", ordmax=order, step=2, calc_unc=True, nb=70),
+        run_params=SSIRunParams(br=i, method="cov", ordmax=order, step=2, calc_unc=True, nb=nb),
     )
     ss.add_algorithms(alg)
     ss.run_all()
@@ -76,7 +90,7 @@ def pyoma(y, fs, i, order, dec, band, sel):
     ]
 
 
-def koma_run(y, fs, i, order, dec, band, sel):
+def koma_run(y, fs, i, order, dec, band, nb, sel):
     import koma.oma as ko
 
     y2 = scipy.signal.sosfiltfilt(
@@ -116,9 +130,39 @@ def compare(name, res, truth):
     return rows
 
 
+def run_case(y, fs, i, order, dec, band, nb, tr) -> dict:
+    """Ours and the peers on one record with the given settings."""
+    sel = [t[0] for t in tr]
+    row = {"settings": {"i": i, "max_order": order, "decimate": dec, "n_blocks": nb}}
+    common = (y, fs, i, order, dec, band)
+    for tool, fn, extra in (
+        ("ballast", ours, (nb,)),
+        ("pyoma2", pyoma, (nb, sel)),
+        ("koma", koma_run, (nb, sel)),
+    ):
+        try:
+            res, dt, mem = timed(lambda fn=fn, args=(*common, *extra): fn(*args))
+            row[tool] = {"s": dt, "peak_MiB": mem, "modes": compare(tool, res, tr)}
+        except Exception as exc:  # a peer that fails is reported, not hidden
+            row[tool] = {"error": repr(exc)[:300]}
+    return row
+
+
+def auto_case(y, fs, band, tr) -> dict:
+    """Ours with its automatic settings; the peers with the settings it chose."""
+    (res, settings), dt, mem = timed(lambda: ours_auto(y, fs))
+    s = settings
+    row = run_case(y, fs, s["i"], s["max_order"], s["decimate"], band, s["n_blocks"], tr)
+    row["ballast_fixed_at_auto_settings"] = row.pop("ballast")
+    row["ballast"] = {"s": dt, "peak_MiB": mem, "modes": compare("ballast", res, tr)}
+    row["settings"]["choices"] = s["choices"]
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--blas-threads", type=int, default=1, help="BLAS threads for every tool")
     args = ap.parse_args()
     rec = chain_records(
         MODES,
@@ -152,29 +196,24 @@ def main() -> None:
             [(1.882, 0.015, None), (2.421, 0.015, None), (2.689, 0.015, None)],
         )
     report = {}
-    for name, (y, fs, i, order, dec, band, tr) in cases.items():
-        sel = [t[0] for t in tr]
-        row = {}
-        common = (y, fs, i, order, dec, band)
-        for tool, fn, extra in (
-            ("ballast", ours, ()),
-            ("pyoma2", pyoma, (sel,)),
-            ("koma", koma_run, (sel,)),
-        ):
-            try:
-                res, dt, mem = timed(lambda fn=fn, args=(*common, *extra): fn(*args))
-                row[tool] = {"s": dt, "peak_MiB": mem, "modes": compare(tool, res, tr)}
-            except Exception as exc:  # a peer that fails is reported, not hidden
-                row[tool] = {"error": repr(exc)[:300]}
-        if "s" in row.get("pyoma2", {}):
-            row["speedup_vs_pyoma2"] = row["pyoma2"]["s"] / row["ballast"]["s"]
-        report[name] = row
+    with threadpool_limits(limits=args.blas_threads, user_api="blas"):
+        for name, (y, fs, i, order, dec, band, tr) in cases.items():
+            for kind in ("fixed", "auto"):
+                if kind == "fixed":
+                    row = run_case(y, fs, i, order, dec, band, 70, tr)
+                else:
+                    row = auto_case(y, fs, (0.3, 40.0), tr)
+                if "s" in row.get("pyoma2", {}):
+                    row["speedup_vs_pyoma2"] = row["pyoma2"]["s"] / row["ballast"]["s"]
+                report[f"{name} {kind}"] = row
     if args.json:
         print(json.dumps(report, default=float))
         return
     for name, row in report.items():
-        print(f"== {name}")
-        for tool in ("ballast", "pyoma2", "koma"):
+        print(f"== {name}: {dict((k, v) for k, v in row['settings'].items() if k != 'choices')}")
+        for tool in ("ballast", "ballast_fixed_at_auto_settings", "pyoma2", "koma"):
+            if tool not in row:
+                continue
             r = row[tool]
             if "error" in r:
                 print(f"  {tool:<8} failed: {r['error']}")
@@ -187,7 +226,7 @@ def main() -> None:
                 + (f" MAC {m['mac']:.3f}" if m["mac"] is not None else "")
                 for m in r["modes"]
             )
-            print(f"  {tool:<8} {r['s']:7.2f} s  {r['peak_MiB']:7.1f} MiB  {desc}")
+            print(f"  {tool[:14]:<14} {r['s']:7.2f} s  {r['peak_MiB']:7.1f} MiB  {desc}")
         if "speedup_vs_pyoma2" in row:
             print(f"  speedup vs pyOMA2: {row['speedup_vs_pyoma2']:.1f}x")
 

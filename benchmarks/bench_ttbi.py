@@ -59,7 +59,7 @@ def reference(model: Model, t: np.ndarray, sub: int = 10) -> np.ndarray:
 def run_ivp(model: Model, t: np.ndarray, method: str) -> tuple[float, np.ndarray, int]:
     system = model.system()
     lc = model.load_case()
-    forces = lc.forces()
+    forces = lc.forces
     x = model.grid.x_nodes
 
     def load(tt: float) -> np.ndarray:

@@ -18,7 +18,7 @@ from prefect import flow, get_run_logger
 from prefect.states import Failed
 
 from flows import tasks
-from flows.common import campaign_task_runner, model_file, open_store
+from flows.common import campaign_task_runner, log_where, model_file, open_store
 from flows.stage_flows import OMA, _run_id, passage_settings
 from stages.errors import StageInputError
 from stages.modes import OmaSettings
@@ -37,29 +37,20 @@ def _chunked_map(func, rows: np.ndarray, chunk_size: int) -> np.ndarray:
 def _sensitivity(
     store: str | None, campaign: str, passage: str, model: str, n: int, seed: int, chunk: int
 ) -> int:
-    """Sobol indices of one passage's fitted parameters, the model runs in chunked tasks."""
-    from pipeline.calibration.sensitivity import Correlation, Peak, sobol_indices
-    from pipeline.calibration.space import ParameterSpace
-    from pipeline.physics.model import FAST, RECORD_KEYS
-    from stages.jobs import PassageJob, write_sensitivity
+    """The sensitivity stage (:func:`stages.sensitivity.sensitivity`) on one passage, the
+    model runs in chunked tasks; rows written (0 when the model fits nothing but the record's
+    entry time and offset)."""
+    from stages.jobs import PassageJob
+    from stages.sensitivity import SensitivitySettings, sensitivity
 
+    settings = SensitivitySettings(n=n, seed=seed)  # a bad n fails the run, named
     s = open_store(store, _run_id(), campaign=campaign, passage=passage)
     job = PassageJob(s, campaign, passage, Path(model), run_id=_run_id())
-    fixed = dict(job.latest_calibration() or {})
-    keys = [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
-    if not keys:
+    mapper = functools.partial(_chunked_map, chunk_size=chunk)
+    try:
+        return sensitivity(job, settings, mapper=mapper).rows
+    except StageInputError:  # nothing fitted but the entry time and offset
         return 0
-    result = sobol_indices(
-        job.model.with_truncation(FAST),
-        ParameterSpace.from_model(job.model, keys),
-        job.record.t_s,
-        {"peak": Peak(), "correlation": Correlation(job.record.w_m)},
-        n=n,
-        seed=seed,
-        fixed=fixed,
-        mapper=functools.partial(_chunked_map, chunk_size=chunk),
-    )
-    return write_sensitivity(job, result.indices)
 
 
 def _campaign_folders(folder: Path) -> list[Path]:
@@ -73,9 +64,9 @@ def process_campaign(
     model: str | None = None,
     passages: list[str] | None = None,
     strict_qa: bool = False,
-    oma_i: int = OMA.i,
-    oma_max_order: int = OMA.max_order,
-    oma_blocks: int = OMA.n_blocks,
+    oma_i: int | None = OMA.i,
+    oma_max_order: int | None = OMA.max_order,
+    oma_blocks: int | None = OMA.n_blocks,
     oma_decimate: int | None = OMA.decimate,
     beam_modes: list[int] | None = None,
     seed: int = 0,
@@ -102,8 +93,9 @@ def process_campaign(
         Only these passages (default all).
     strict_qa : bool
         QA errors fail the validation too.
-    oma_i, oma_max_order, oma_blocks, oma_decimate : int
-        SSI-COV block rows, largest order, uncertainty blocks, decimation.
+    oma_i, oma_max_order, oma_blocks, oma_decimate : int or None
+        SSI-COV block rows, largest order, uncertainty blocks, decimation (None: chosen from
+        the record, see :class:`stages.modes.OmaSettings`).
     beam_modes : list of int, optional
         Bending modes the beam is updated with (default all identified).
     seed, identify, richardson, de_maxiter, de_popsize, n_refit : calibration and diagnosis
@@ -150,7 +142,9 @@ def process_campaign(
         return Failed(
             message=f"campaign {campaign!r} has no passage(s) {unknown} (parameter passages)"
         )
-    task = tasks.passage.with_options(retries=passage_retries, retry_delay_seconds=1)
+    task = tasks.passage.with_options(
+        retries=passage_retries, retry_delay_seconds=1, on_running=[log_where]
+    )
     futures = [
         task.submit(campaign, p, store, path, ing["input_hash"], beam, psettings, run_id)
         for p in ids

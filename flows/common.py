@@ -6,6 +6,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import socket
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +90,29 @@ def campaign_task_runner(env: dict[str, str] | None = None):
     from prefect.task_runners import ThreadPoolTaskRunner
 
     return ThreadPoolTaskRunner()
+
+
+def where_running() -> str:
+    """The Dask worker running this code (``dask worker NAME at ADDRESS``), else this
+    process (``process PID on HOST``)."""
+    distributed = sys.modules.get("distributed")  # a Dask worker has imported it
+    try:
+        worker = distributed.get_worker() if distributed else None
+    except ValueError:
+        worker = None
+    if worker is None:
+        return f"process {os.getpid()} on {socket.gethostname()}"
+    return f"dask worker {worker.name} at {worker.address}"
+
+
+def log_where(task, task_run, state) -> None:
+    """A task hook (``on_running``): log where the task run runs (:func:`where_running`).
+
+    Defined here, in an importable module, because Dask pickles hooks by reference and the
+    deployments load ``flows/campaign.py`` from its path."""
+    from prefect.logging.loggers import task_run_logger
+
+    task_run_logger(task_run, task).info("%s running on %s", task_run.name, where_running())
 
 
 DEFAULT_MODEL = 'name = "base"\n[effects.bridge_damping]\n'

@@ -57,15 +57,26 @@ def ingest_campaign(campaign_dir: str, store: str | None = None, strict_qa: bool
 def identify_modes(
     campaign: str,
     store: str | None = None,
-    i: int = OMA.i,
-    max_order: int = OMA.max_order,
-    n_blocks: int = OMA.n_blocks,
+    i: int | None = OMA.i,
+    max_order: int | None = OMA.max_order,
+    n_blocks: int | None = OMA.n_blocks,
     decimate: int | None = OMA.decimate,
+    preset: str = OMA.preset,
+    f_min_Hz: float | None = OMA.f_min_Hz,
+    f_max_Hz: float | None = OMA.f_max_Hz,
 ) -> dict:
     """SSI-COV modes of an ingested campaign (``poles``, ``modes``; the settings of
-    :class:`stages.modes.OmaSettings`)."""
+    :class:`stages.modes.OmaSettings`: None is chosen from the record)."""
     ingest_hash = latest_ingest(open_store(store), campaign)["input_hash"]
-    settings = OmaSettings(i, max_order, n_blocks, decimate).as_dict()
+    settings = OmaSettings(
+        i=i,
+        max_order=max_order,
+        n_blocks=n_blocks,
+        decimate=decimate,
+        preset=preset,
+        f_min_Hz=f_min_Hz,
+        f_max_Hz=f_max_Hz,
+    ).as_dict()
     return tasks.identify(campaign, store, ingest_hash, settings, _run_id())
 
 

@@ -28,6 +28,10 @@ NSLC_PATTERN = r"^[A-Za-z0-9]{0,2}\.[A-Za-z0-9]{1,5}\.[A-Za-z0-9-]{0,2}\.[A-Za-z
 #: optoNCDT 1420 measuring ranges (mm).
 ILD1420_RANGES_MM = (10, 25, 50, 100, 200, 500)
 
+#: The fastest a train has run (574.8 km/h, TGV V150, 2007), rounded up: a faster passage
+#: speed is a typing error (m/s for km/h, an exponent), not a measurement.
+MAX_SPEED_KMH = 600.0
+
 Id = Annotated[str, Field(pattern=ID_PATTERN)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -101,7 +105,7 @@ class Passage(_Strict):
     laser_files: Annotated[list[str], Field(min_length=1)]
     start: AwareDatetime | None = None
     end: AwareDatetime | None = None
-    speed_kmh: Positive
+    speed_kmh: Annotated[float, Field(gt=0, le=MAX_SPEED_KMH, allow_inf_nan=False)]
     direction: Literal["+x", "-x"] = "+x"
     train: str
 

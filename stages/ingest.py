@@ -80,7 +80,8 @@ def ingest(
     run_id: str | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> IngestResult:
-    """Read a campaign folder, check it, and write the raw layer, the QA rows and the archive.
+    """Read a campaign folder, check it, and write the archive, the raw layer, the QA rows
+    and, last, the ``runs`` row that marks the ingest complete.
 
     Parameters
     ----------
@@ -114,8 +115,11 @@ def ingest(
     if settings.strict_qa and errors:
         lines = "\n".join(f"  - {f.stream}: {f.check}: {f.message}" for f in errors)
         raise StageInputError(f"{folder}: {len(errors)} QA error(s) (strict_qa):\n{lines}")
-    outcome = write_campaign(store, campaign, run_id=run_id)
+    # the archive first (a new file named by the input hash, renamed into place when whole):
+    # a failure there (encoder, full disk) leaves every table as it was; the tables then, the
+    # ``runs`` row ("completed") last, so a run without it is re-done by the next ingest
     archive, wrote_archive = write_archive(store.files_root, campaign)
+    outcome = write_campaign(store, campaign, run_id=run_id)
     changed = []
     if outcome.previous_files is not None:
         now = {f.path: f.sha256 for f in campaign.files}

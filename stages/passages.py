@@ -1,12 +1,13 @@
-"""The passage stages: calibrate a model version on a passage, and diagnose it (``ballast
-calibrate`` and ``ballast diagnose``, the ``process-passage`` task of the flows)."""
+"""The passage stages: calibrate a model version on a passage (or on several jointly), and
+diagnose it (``ballast calibrate`` and ``ballast diagnose``, the ``process-passage`` task of the
+flows)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipeline.calibration.fit import Calibration, calibrate, evaluate
+from pipeline.calibration.fit import Calibration, calibrate, calibrate_joint, evaluate
 from pipeline.diagnosis import Diagnosis, diagnose
 from pipeline.signal.passage import PassageError
 from stages.errors import StageInputError
@@ -80,6 +81,24 @@ def calibrate_passage(
         start_values=parent_values(job) if settings.from_parent else None,
     )
     return cal, write_calibration(job, cal)
+
+
+def calibrate_passages_jointly(
+    jobs: list[PassageJob], settings: CalibrationSettings = CalibrationSettings()
+) -> tuple[list[str], list[dict]]:
+    """One calibration over several passages of a campaign, the structural parameters shared
+    (:func:`pipeline.calibration.fit.calibrate_joint`); writes each passage's rows and figure.
+
+    Returns
+    -------
+    (list of str, list of dict)
+        The shared parameters and each passage's written entry.
+    """
+    joint = calibrate_joint([j.model for j in jobs], [j.record for j in jobs], seed=settings.seed)
+    entries = [
+        write_calibration(j, c, joint=True) for j, c in zip(jobs, joint.passages, strict=True)
+    ]
+    return list(joint.shared), entries
 
 
 def stored_calibration(job: PassageJob) -> Calibration | None:

@@ -9,6 +9,7 @@ a changed campaign adds a new archive and never overwrites one.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -58,17 +59,43 @@ def encode_fixed(t_ns: np.ndarray, raw: np.ndarray, value: np.ndarray) -> np.nda
     return rec.view(np.uint8).reshape(len(rec), _FIXED.itemsize)
 
 
+def varint(n: int) -> bytes:
+    """The protobuf base-128 varint of a non-negative integer."""
+    out = bytearray()
+    while True:
+        low, n = n & 0x7F, n >> 7
+        out.append(low | (0x80 if n else 0))
+        if not n:
+            return bytes(out)
+
+
 def encode_status(status: np.ndarray) -> tuple[list[bytes], np.ndarray]:
-    """The distinct encodings of field 4 and, per sample, which one it ends with."""
+    """The distinct encodings of field 4 (tag, varint length, UTF-8) and, per sample, which
+    one it ends with."""
     names, index = np.unique(np.asarray(status).astype(str), return_inverse=True)
-    return [b"\x22" + bytes([len(n.encode())]) + n.encode() for n in names], index
+    tails = []
+    for name in names:
+        data = name.encode()
+        tails.append(b"\x22" + varint(len(data)) + data)
+    return tails, index
+
+
+@functools.cache
+def sample_class() -> type:
+    """The protobuf message class of ``ballast.Sample`` (from :func:`sample_schema`)."""
+    from google.protobuf import descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for fdp in descriptor_pb2.FileDescriptorSet.FromString(sample_schema()).file:
+        pool.Add(fdp)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(SCHEMA_NAME))
 
 
 def decode_sample(data: bytes) -> tuple[int, int, float, str]:
-    """Inverse of :func:`encode_fixed` and :func:`encode_status` for one message."""
-    rec = np.frombuffer(data[: _FIXED.itemsize], _FIXED)[0]
-    status = data[_FIXED.itemsize + 2 :].decode()
-    return int(rec["t"]), int(rec["raw"]), float(rec["value"]), status
+    """``(t_ns, raw, value, status)`` of one ``ballast.Sample`` message, any valid protobuf
+    encoding of it (fields in any order, repeated, unknown fields skipped)."""
+    m = sample_class().FromString(data)
+    return m.t_ns, m.raw, m.value, m.status
 
 
 def archive_path(root: Path, campaign: Campaign) -> Path:

@@ -4,11 +4,15 @@ The ``mcap`` package's writer costs about 5 us per message; an archive holds one
 sample (millions).  This writer builds each chunk's message records and its message indexes
 as arrays, and writes every other record (header, schemas, channels, chunks, attachments,
 statistics, summary, footer) with the ``mcap`` package's own record classes, so the file is a
-standard indexed MCAP (https://mcap.dev/spec) that ``mcap.reader`` and Foxglove read.
+standard indexed MCAP (https://mcap.dev/spec) that ``mcap.reader`` and Foxglove read.  Every
+CRC the format has is written: each chunk's ``uncompressed_crc``, the data section's CRC in
+Data End and the summary CRC in the footer (a reader with CRC checks on detects a flipped bit).
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from typing import BinaryIO
 
 import numpy as np
@@ -60,12 +64,14 @@ class BulkWriter:
         self._t_min: int | None = None
         self._t_max = 0
         self._zstd = zstandard.ZstdCompressor(level=3)
+        self._crc = 0  # of the data section, then (from the summary's start) of the summary
         self._write(MAGIC)
         self._record(Header(profile="", library=library))
 
     def _write(self, data: bytes) -> None:
         self._f.write(data)
         self._pos += len(data)
+        self._crc = zlib.crc32(data, self._crc)
 
     def _record(self, record) -> int:
         b = RecordBuilder()
@@ -159,7 +165,7 @@ class BulkWriter:
             data=compressed,
             message_start_time=t0,
             message_end_time=t1,
-            uncompressed_crc=0,
+            uncompressed_crc=zlib.crc32(data),
             uncompressed_size=len(data),
         )
         chunk_start = self._record(chunk)
@@ -227,8 +233,9 @@ class BulkWriter:
     def finish(self) -> None:
         """Data end, summary (schemas, channels, statistics, chunk and attachment indexes),
         summary offsets, footer, magic."""
-        self._record(DataEnd(data_section_crc=0))
+        self._record(DataEnd(data_section_crc=self._crc))
         summary_start = self._pos
+        self._crc = 0
         offsets = []
         groups = [
             (Opcode.SCHEMA, self._schemas),
@@ -266,11 +273,12 @@ class BulkWriter:
         summary_offset_start = self._pos
         for o in offsets:
             self._record(o)
+        footer_head = struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start)
         self._record(
             Footer(
                 summary_start=summary_start,
                 summary_offset_start=summary_offset_start,
-                summary_crc=0,
+                summary_crc=zlib.crc32(footer_head, self._crc),
             )
         )
         self._write(MAGIC)

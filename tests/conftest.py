@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.campaign_fixtures import tiny_campaign  # noqa: F401
-from tests.demo_run import small_demo  # noqa: F401
+from tests.support.campaigns import tiny_campaign  # noqa: F401
+from tests.support.demo_run import small_demo  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("BALLAST_SHARED_DATA", REPO.parent / "shared" / "data"))

@@ -20,13 +20,16 @@ from ballast.commands.passages import (
     find_passage,
     latest_calibration,
     passage_case,
-    write_calibration,
 )
 from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.calibration.fit import calibrate_joint
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.model_file import load_model_version
-from stages.passages import CalibrationSettings, calibrate_passage, open_passage
+from stages.passages import (
+    CalibrationSettings,
+    calibrate_passage,
+    calibrate_passages_jointly,
+    open_passage,
+)
 from storage.delta import Store
 from storage.raw import campaign_manifest
 
@@ -58,22 +61,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     manifest = campaign_manifest(store, args.campaign)
     ids = [p.id for p in manifest.passages] if args.all else [args.passage]
     jobs = [open_passage(store, args.campaign, pid, args.model) for pid in ids]
+    settings = CalibrationSettings(seed=args.seed)
     if args.joint:
-        joint = calibrate_joint([j.model for j in jobs], [j.record for j in jobs], seed=args.seed)
-        out = [
-            write_calibration(j, c, joint=True) for j, c in zip(jobs, joint.passages, strict=True)
-        ]
+        shared, out = calibrate_passages_jointly(jobs, settings)
     else:
-        settings = CalibrationSettings(seed=args.seed)
         out = [calibrate_passage(j, settings)[1] for j in jobs]
     result: dict = {"passages": out} if args.all else dict(out[0])
     if args.joint:
-        result["shared"] = joint.shared
+        result["shared"] = shared
     if args.json:
         emit_json(result)
         return 0
     if args.joint:
-        print(f"joint calibration over {len(out)} passages; shared: {', '.join(joint.shared)}")
+        print(f"joint calibration over {len(out)} passages; shared: {', '.join(shared)}")
     for entry in out:
         _print(entry)
     return 0

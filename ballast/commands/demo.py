@@ -20,25 +20,19 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 
-from ballast.commands.oma import oma_stage, update_beam_stage
-from ballast.commands.passages import PassageJob, write_calibration, write_diagnosis
-from ballast.commands.report import write_report
-from ballast.commands.sensitivity import sensitivity_stage
 from ballast.output import InputError, emit_json, progress_bar
+from pipeline.diagnosis.diagnose import effects_of
 from pipeline.diagnosis.loop import Round, diagnose_until_done
 from pipeline.synth.campaign import write_synthetic_campaign
 from pipeline.synth.demo import BASE_MODEL_TOML, DEMO_CAMPAIGN, demo_spec, hidden_effects
+from stages.beam import BeamSettings, update_beam
 from stages.ingest import ingest as ingest_stage
-from stages.passages import diagnosis_figure
+from stages.jobs import PassageJob
+from stages.loop import write_atomic, write_rounds
+from stages.modes import OmaSettings, identify
+from stages.report import ReportSettings, write_report
+from stages.sensitivity import SensitivitySettings, sensitivity
 from storage.delta import Store
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    if path.is_file() and path.read_text() == text:
-        return
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def _campaign(out: Path, spec, seed: int) -> tuple[Path, dict]:
@@ -86,6 +80,53 @@ def _child_path(models: Path, parent, effect: str) -> Path:
     return models / f"{parent.name}+{effect}.toml"
 
 
+class _Clock:
+    """Wall and CPU seconds per stage of the demo."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self.cpu_s: dict[str, float] = {}
+        self._wall, self._cpu = time.perf_counter(), _cpu()
+        self.start = self._wall
+
+    def lap(self, name: str) -> None:
+        now, cpu = time.perf_counter(), _cpu()
+        self.timings[name] = now - self._wall
+        self.cpu_s[name] = cpu - self._cpu
+        self._wall, self._cpu = now, cpu
+
+
+def _run_loops(jobs: list[PassageJob], models: Path, seed: int, workers: int | None) -> list:
+    """Every passage's loop from the base model, the passages in worker processes."""
+    loop = partial(_passage_loop, models=models, seed=seed)
+    with (
+        progress_bar(len(jobs), "passages: diagnose, add, calibrate") as bar,
+        ProcessPoolExecutor(max_workers=min(len(jobs), workers or os.cpu_count() or 1)) as pool,
+    ):
+        futures = [pool.submit(loop, j.version, j.model.case, j.record) for j in jobs]
+        for f in as_completed(futures):
+            f.result()
+            bar.update(1)
+        return [f.result() for f in futures]
+
+
+def _passage_row(p, job: PassageJob, rounds: list[Round], sobol: SensitivitySettings) -> dict:
+    """Write a passage's rounds and the Sobol study of its final version; its summary row."""
+    steps = write_rounds(job, rounds)
+    final = PassageJob(job.store, DEMO_CAMPAIGN, p.id, Path(rounds[-1].version.spec.path))
+    return {
+        "passage": p.id,
+        "train": p.train,
+        "weights_known": job.model.case.train.weights_known,
+        "speed_kmh": p.speed_kmh,
+        "steps": steps,
+        "effects_found": [e for s in steps[:-1] for e in effects_of(s["verdict"])],
+        "final_verdict": steps[-1]["verdict"],
+        "hidden_effects": hidden_effects(p),
+        "sobol": sensitivity(final, sobol).outputs,
+    }
+
+
 def run_demo(
     out: Path,
     *,
@@ -97,8 +138,7 @@ def run_demo(
     workers: int | None = None,
 ) -> dict:
     """Run the demo into ``out``; returns the summary (the ``--json`` object)."""
-    t0 = time.perf_counter()
-    cpu_last = [_cpu()]
+    clock = _Clock()
     try:
         spec = demo_spec(ambient_minutes=ambient_minutes, passages=passages)
     except ValueError as exc:
@@ -109,83 +149,28 @@ def run_demo(
     models = out / "models"
     models.mkdir(exist_ok=True)
     base_path = models / "base.toml"
-    _write_atomic(base_path, BASE_MODEL_TOML)
-    timings: dict[str, float] = {}
-    cpu_s: dict[str, float] = {}
-
-    def lap(name: str, start: float) -> float:
-        now = time.perf_counter()
-        timings[name] = now - start
-        cpu_s[name] = _cpu() - cpu_last[0]
-        cpu_last[0] += cpu_s[name]
-        return now
-
-    t = lap("generate", t0)
+    write_atomic(base_path, BASE_MODEL_TOML)
+    clock.lap("generate")
     ingest = ingest_stage(store, folder).as_json()
-    t = lap("ingest", t)
-    oma = oma_stage(store, DEMO_CAMPAIGN)
-    beam = update_beam_stage(store, DEMO_CAMPAIGN)
-    t = lap("oma+update", t)
+    clock.lap("ingest")
+    oma = identify(store, DEMO_CAMPAIGN, OmaSettings()).as_json()
+    beam = update_beam(store, DEMO_CAMPAIGN, BeamSettings()).as_json()
+    clock.lap("oma+update")
     jobs = [PassageJob(store, DEMO_CAMPAIGN, p.id, base_path) for p in spec.passages]
-    loop = partial(_passage_loop, models=models, seed=seed)
-    with (
-        progress_bar(len(jobs), "passages: diagnose, add, calibrate") as bar,
-        ProcessPoolExecutor(max_workers=min(len(jobs), workers or os.cpu_count() or 1)) as pool,
-    ):
-        futures = [pool.submit(loop, j.version, j.model.case, j.record) for j in jobs]
-        for f in as_completed(futures):
-            f.result()
-            bar.update(1)
-        all_rounds = [f.result() for f in futures]
-    t = lap("passages", t)
-    rows = []
+    all_rounds = _run_loops(jobs, models, seed, workers)
+    clock.lap("passages")
+    sobol = SensitivitySettings(n=sobol_n, seed=seed, workers=workers)
     with progress_bar(len(jobs), "store, figures, Sobol") as bar:
+        rows = []
         for p, job, rounds in zip(spec.passages, jobs, all_rounds, strict=True):
-            steps = []
-            for r in rounds:
-                path = Path(r.version.spec.path)
-                if r.text is not None:
-                    _write_atomic(path, r.text)
-                step_job = job if r.text is None else PassageJob(store, DEMO_CAMPAIGN, p.id, path)
-                cal = write_calibration(step_job, r.calibration)
-                write_diagnosis(step_job, r.diagnosis)
-                figure = diagnosis_figure(step_job, r.diagnosis, r.calibration.simulated_m)
-                steps.append(
-                    {
-                        "model": str(path),
-                        "model_version": r.version.version_id,
-                        "model_name": r.version.name,
-                        "effects": [c.name for c in r.model.effects],
-                        "error": r.calibration.error,
-                        "noise_floor": r.calibration.noise_floor,
-                        "correlation": r.calibration.correlation,
-                        "verdict": r.diagnosis.verdict,
-                        "reason": r.diagnosis.reason,
-                        "params": cal["params"],
-                        "figure": str(figure),
-                    }
-                )
-            final = PassageJob(store, DEMO_CAMPAIGN, p.id, Path(rounds[-1].version.spec.path))
-            sobol = sensitivity_stage(final, n=sobol_n, seed=seed, workers=workers)
-            rows.append(
-                {
-                    "passage": p.id,
-                    "train": p.train,
-                    "weights_known": job.model.case.train.weights_known,
-                    "speed_kmh": p.speed_kmh,
-                    "steps": steps,
-                    "effects_found": [s["verdict"] for s in steps[:-1]],
-                    "final_verdict": steps[-1]["verdict"],
-                    "hidden_effects": hidden_effects(p),
-                    "sobol": sobol["outputs"],
-                }
-            )
+            rows.append(_passage_row(p, job, rounds, sobol))
             bar.update(1)
-    t = lap("store+sobol", t)
-    report = write_report(
-        store, DEMO_CAMPAIGN, out / "report.html", velocity_step_kmh=velocity_step_kmh
+    clock.lap("store+sobol")
+    report = ReportSettings(
+        campaign=DEMO_CAMPAIGN, out=out / "report.html", velocity_step_kmh=velocity_step_kmh
     )
-    lap("report", t)
+    report = write_report(store, report).path
+    clock.lap("report")
     truth_modes = {(m["kind"], m["order"]): m["f_Hz"] for m in truth.get("modes", [])}
     return {
         "campaign": DEMO_CAMPAIGN,
@@ -202,9 +187,9 @@ def run_demo(
         "EI_true_Nm2": truth["structure"]["EI"],
         "modes_used": beam["modes_used"],
         "passages": rows,
-        "timings_s": timings,
-        "cpu_s": cpu_s,
-        "elapsed_s": time.perf_counter() - t0,
+        "timings_s": clock.timings,
+        "cpu_s": clock.cpu_s,
+        "elapsed_s": time.perf_counter() - clock.start,
     }
 
 

@@ -65,7 +65,7 @@ def cmd_model_add(args: argparse.Namespace) -> int:
         "model": str(out),
         "model_version": child.version_id,
         "parent": parent.version_id,
-        "added": child.effects[-1][0].name,
+        "added": args.effect,
         "name": child.name,
     }
     if args.json:

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 from ballast.output import add_store_argument, emit_json
 from stages.beam import BeamSettings, update_beam
-from stages.modes import OmaSettings, identify
+from stages.modes import PRESETS, OmaSettings, identify
 from storage.delta import Store
 
 DEFAULTS = OmaSettings()
@@ -23,23 +23,34 @@ def oma_stage(store: Store, campaign: str, settings: OmaSettings = DEFAULTS) -> 
 def cmd_oma(args: argparse.Namespace) -> int:
     """Identify modes from the campaign's ambient records; write ``poles`` and ``modes``."""
     settings = OmaSettings(
-        i=args.i, max_order=args.order, n_blocks=args.blocks, decimate=args.decimate
+        i=args.i,
+        max_order=args.order,
+        n_blocks=args.blocks,
+        decimate=args.decimate,
+        preset=args.preset,
+        f_min_Hz=args.f_min,
+        f_max_Hz=args.f_max,
     )
     out = oma_stage(Store(args.store), args.campaign, settings)
     if args.json:
         emit_json({k: v for k, v in out.items() if k != "fs_Hz"})
         return 0
-    modes, settings, fs, fig = out["modes"], out["settings"], out["fs_Hz"], out["figure"]
+    modes, settings, fig = out["modes"], out["settings"], out["figure"]
     print(
         f"campaign {args.campaign}: {len(modes)} modes "
-        f"(SSI-COV i={settings['i']}, n<={settings['max_order']}, "
-        f"n_b={settings['n_blocks']}, at {fs / settings['decimate']:g} Hz)"
+        f"(SSI-COV {settings['preset']}: i={settings['i']}, n<={settings['max_order']}, "
+        f"n_b={settings['n_blocks']}, at {settings['rate_Hz']:g} Hz)"
     )
+    for c in settings["choices"]:
+        why = f": {c['reason']}" if c["reason"] else ""
+        print(f"  {c['name']} = {c['value']} ({c['source']}{why})")
     for m in modes:
         print(
             f"  {m['kind']:<8} {m['order']}  f = {m['f_Hz']:8.4f} +- {m['f_std_Hz']:.4f} Hz   "
             f"zeta = {100 * m['zeta']:5.2f} +- {100 * m['zeta_std']:.2f} %   MPC {m['mpc']:.3f}"
         )
+    for f in out["findings"]:
+        print(f"  {f['severity']}: {f['stream']}: {f['check']}: {f['message']}")
     print(f"figure: {fig}")
     return 0
 
@@ -81,21 +92,24 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("campaign")
     add_store_argument(p)
     p.add_argument(
-        "--i", type=int, default=DEFAULTS.i, help=f"Toeplitz block rows (default {DEFAULTS.i})"
+        "--preset",
+        choices=sorted(PRESETS),
+        default=DEFAULTS.preset,
+        help="auto: every setting chosen from the record (default); paper: i = 7, orders up "
+        "to 20, n_b = 70, at most 100 Hz",
+    )
+    p.add_argument("--i", type=int, help="Toeplitz block rows (default: from the preset)")
+    p.add_argument("--order", type=int, help="largest model order (default: from the preset)")
+    p.add_argument(
+        "--blocks", type=int, help="blocks for the uncertainty (default: from the preset)"
+    )
+    p.add_argument("--decimate", type=int, help="decimation factor (default: from the preset)")
+    p.add_argument(
+        "--f-min", type=float, help="lowest frequency of interest, Hz (default: the spectrum's)"
     )
     p.add_argument(
-        "--order",
-        type=int,
-        default=DEFAULTS.max_order,
-        help=f"largest model order (default {DEFAULTS.max_order})",
+        "--f-max", type=float, help="highest frequency of interest, Hz (default: the spectrum's)"
     )
-    p.add_argument(
-        "--blocks",
-        type=int,
-        default=DEFAULTS.n_blocks,
-        help=f"blocks for the uncertainty (default {DEFAULTS.n_blocks})",
-    )
-    p.add_argument("--decimate", type=int, help="decimation factor (default: to at most 100 Hz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_oma)
     p = sub.add_parser("update-beam", help="EI of the equivalent beam from the bending modes")

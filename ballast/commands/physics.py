@@ -14,7 +14,7 @@ from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
 from pipeline.physics.effects.contract import check_effect
 from pipeline.physics.model import Model
-from pipeline.physics.model_file import load_model_version
+from pipeline.physics.model_file import check_base, load_model_version
 from pipeline.physics.velocity import DEFAULT_ZETAS, PAPER_SPEEDS_KMH, velocity_study
 from storage.delta import Store
 from storage.raw import campaign_manifest
@@ -42,6 +42,7 @@ def cmd_effects(args: argparse.Namespace) -> int:
 def cmd_model_check(args: argparse.Namespace) -> int:
     """Validate a model file and print its version id and resolved parameters."""
     version = load_model_version(args.model)
+    check_base(version.spec.base, str(args.model))
     model = version.build(paper.paper_case()) if args.paper else None
     out = {
         "model": str(args.model),

@@ -71,6 +71,24 @@ class Calibration:
         return out
 
 
+class ResponseNotFinite(ArithmeticError):
+    """The model's response is NaN or inf at some parameter values; the message names the
+    model's effects (an ``ArithmeticError``, not a ``ValueError``, so that scipy's optimisers
+    pass it on instead of wrapping it)."""
+
+
+def raise_not_finite(model: Model, values: Mapping[str, float]) -> None:
+    """Raise :class:`ResponseNotFinite` naming the model's user effects (all its effects when
+    it has none)."""
+    user = [cls.name for cls in model.effects if not cls.builtin]
+    names = user or [cls.name for cls in model.effects] or ["the base model"]
+    at = ", ".join(f"{k} = {v:.6g}" for k, v in values.items())
+    raise ResponseNotFinite(
+        f"the model's response is not finite (NaN or inf) at {at}: effect(s) {names} "
+        f"{'(user code) ' if user else ''}return(s) a non-finite value; calibration stopped"
+    )
+
+
 class _Residual:
     """Scaled residual of one or several records (picklable for worker processes)."""
 
@@ -88,10 +106,13 @@ class _Residual:
 
     def simulate(self, x_unit: np.ndarray) -> list[np.ndarray]:
         values = self.assign(self.space.from_unit(x_unit))
-        return [
-            m.simulate(r.t_s, v)[0]
-            for m, r, v in zip(self.models, self.records, values, strict=True)
-        ]
+        out = []
+        for m, r, v in zip(self.models, self.records, values, strict=True):
+            sim = m.simulate(r.t_s, v)[0]
+            if not np.isfinite(sim).all():
+                raise_not_finite(m, v)
+            out.append(sim)
+        return out
 
     def __call__(self, x_unit: np.ndarray) -> np.ndarray:
         parts = []
@@ -468,7 +489,7 @@ def anchored_start(
         return None
     lc = model.load_case(dict(start))
     span = model.case.span_m
-    t_from = start["base.t_entry_s"] + (lc.forces().length_m + span + APPROACH_M) / (
+    t_from = start["base.t_entry_s"] + (lc.forces.length_m + span + APPROACH_M) / (
         0.9 * lc.speed_m_s
     )
     f_model = float(natural_frequencies(model.system(dict(start)), 1)[0])

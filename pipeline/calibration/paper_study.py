@@ -59,7 +59,7 @@ def paper_model(dx_m: float = paper.DX_M) -> Model:
 def study_axis(model: Model, fs_hz: float) -> np.ndarray:
     """A time axis long enough for the slowest train of Table 2 to clear the span, plus 1 s."""
     slowest = model.case.speed_m_s * TABLE2["speed_error.speed_factor"][0]
-    t_end = T_ENTRY_S + clearing_time_s(model.load_case().forces(), slowest, model.case.span_m)
+    t_end = T_ENTRY_S + clearing_time_s(model.load_case().forces, slowest, model.case.span_m)
     return np.arange(0.0, t_end + 1.0, 1.0 / fs_hz)
 
 

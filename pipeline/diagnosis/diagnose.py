@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -19,7 +20,7 @@ from pipeline.diagnosis.residual import (
     residual_windows,
 )
 from pipeline.physics.assembly import natural_frequencies
-from pipeline.physics.effects import get_effect
+from pipeline.physics.effects import EffectError, get_effect
 from pipeline.physics.model import Model
 from pipeline.signal.passage import PassageRecord
 
@@ -52,8 +53,13 @@ LINEAR_MARGIN = 0.5
 #: docs/diagnosis.md, "Time").
 N_TIME_VARYING = 1
 
+#: A pair is built from this many candidates by score and this many by refit error
+#: (:func:`pair_pool`), when no single effect brings the record within COMPLETE_RATIO.
+PAIR_POOL = 2
+
 GLOBAL_RETRIES = 2
-"""Far from the noise, when no local refit explains the record, the best-ranked candidates (at
+"""Far from the noise, when no local refit brings the record within COMPLETE_RATIO of the
+noise floor, the best-ranked candidates (at
 most this many, plus every candidate with a profiled parameter) are refitted globally: the
 parent's values can sit in a local minimum of the new model (on an undamped bridge the free
 vibration's phase makes the misfit multimodal in EI, a speed error in the speed)."""
@@ -124,18 +130,38 @@ def _profiled(effect: str) -> bool:
     return any(p.profile_step > 0 for p in get_effect(effect).params)
 
 
+def effects_of(verdict: str) -> tuple[str, ...]:
+    """The effects a verdict names: one, or a pair written ``"a+b"`` (empty for ``none`` and
+    ``unexplained``)."""
+    return () if verdict in ("none", "unexplained") else tuple(verdict.split("+"))
+
+
+def with_effects(model: Model, effects: tuple[str, ...]) -> Model:
+    """``model`` with each of ``effects`` appended."""
+    for effect in effects:
+        model = model.with_effect(effect)
+    return model
+
+
 def global_refit(
-    model: Model, effect: str, record: PassageRecord, values: dict[str, float], seed: int
+    model: Model,
+    effect: str | tuple[str, ...],
+    record: PassageRecord,
+    values: dict[str, float],
+    seed: int,
 ) -> Calibration:
-    """A refit with ``effect`` added that does not rely on the parent's basin: a profile scan
-    over the effect's multimodal parameter (one that declares ``profile_step``), else a
+    """A refit with ``effect`` (or several) added that does not rely on the parent's basin: a
+    profile scan over each multimodal parameter (one that declares ``profile_step``), else a
     differential evolution, each followed by a local search."""
-    child = model.with_effect(effect)
-    start = nested_start(child, effect, values)
+    effects = (effect,) if isinstance(effect, str) else effect
+    child = with_effects(model, effects)
+    start = dict(values)
+    for e in effects:
+        start = nested_start(child, e, start)
     # the profile's other parameters start from the model's EI, not the parent's (biased by
     # what was missing)
     start["base.EI_Nm2"] = child.values()["base.EI_Nm2"]
-    steps = {f"{effect}.{p.name}": p.profile_step for p in get_effect(effect).params}
+    steps = {f"{e}.{p.name}": p.profile_step for e in effects for p in get_effect(e).params}
     steps = {k: v for k, v in steps.items() if v > 0 and k in child.values()}
     method = "global"
     for key, step in steps.items():
@@ -155,6 +181,211 @@ def global_refit(
 def _whitened_chi2(whiten: Whitener, residual_m: np.ndarray) -> float:
     e = whiten(residual_m)
     return float(e @ e) / whiten.sigma_m**2
+
+
+@dataclass
+class _Judge:
+    """The significance rules of docs/diagnosis.md, applied to each refit against the parent
+    calibration; keeps the best significant refit (by BIC drop)."""
+
+    record: PassageRecord
+    calibration: Calibration
+    whiten: Whitener
+    m: int
+    alpha: float
+    best: tuple[float, Candidate, Calibration] | None = None
+    #: the best single effect's, when pairs are judged
+    single: tuple[float, Candidate, Calibration] | None = None
+
+    def __post_init__(self) -> None:
+        self.chi0 = _whitened_chi2(self.whiten, self.record.w_m - self.calibration.simulated_m)
+        self.log_n = math.log(max(len(self.record.w_m) - 1, 1))
+
+    def chi2(self, refit: Calibration) -> float:
+        return _whitened_chi2(self.whiten, self.record.w_m - refit.simulated_m)
+
+    def significant(self, parent: Calibration, chi_parent: float, refit: Calibration) -> bool:
+        """Whether ``refit`` beats ``parent`` by the likelihood ratio, BIC, the share of the
+        excess it explains and the practical rule."""
+        drop = chi_parent - self.chi2(refit)
+        k = max(len(refit.fitted) - len(parent.fitted), 1)
+        p = float(scipy.stats.chi2.sf(drop, k)) * 0.5 if drop > 0 else 1.0
+        excess = parent.error - self.calibration.noise_floor
+        return (
+            p < self.alpha / self.m
+            and drop - k * self.log_n > 0
+            and parent.error - refit.error >= EXPLAIN_FRACTION * excess
+            and explained_floors(parent.error, refit.error, self.calibration.noise_floor)
+            >= PRACTICAL_FLOORS
+        )
+
+    def __call__(self, cand: Candidate, refit: Calibration) -> None:
+        """Record a candidate's refit and keep it as the verdict if it is the best so far."""
+        drop = self.chi0 - self.chi2(refit)
+        k = max(len(refit.fitted) - len(self.calibration.fitted), 1)
+        cand.refit_error = refit.error
+        cand.params = _own(refit.values, cand.effect)
+        cand.std = _own(refit.std, cand.effect)
+        cand.refit_p_value = float(scipy.stats.chi2.sf(drop, k)) * 0.5 if drop > 0 else 1.0
+        cand.bic_drop = drop - k * self.log_n
+        if not self.significant(self.calibration, self.chi0, refit):
+            return
+        if self.best is None or cand.bic_drop > self.best[0]:
+            self.best = (cand.bic_drop, cand, refit)
+
+    def pair(self, cand: Candidate, refit: Calibration) -> None:
+        """A pair's refit: named only if it is significant against the parent and, as well,
+        against the best single effect's refit (the second effect earns its place)."""
+        before = self.best
+        self(cand, refit)
+        single = self.single
+        if self.best is not before and single is not None:
+            if not self.significant(single[2], self.chi2(single[2]), refit):
+                self.best = before
+
+    @property
+    def complete(self) -> bool:
+        """Whether the best refit so far reaches COMPLETE_RATIO times the noise floor."""
+        ratio = COMPLETE_RATIO * self.calibration.noise_floor
+        return self.best is not None and self.best[2].error <= ratio
+
+
+def _own(values: dict[str, float], verdict: str) -> dict[str, float]:
+    """The values of the verdict's own parameters: keyed by parameter name for one effect, by
+    ``effect.parameter`` for a pair."""
+    effects = effects_of(verdict)
+    mine = {k: v for k, v in values.items() if k.split(".", 1)[0] in effects}
+    if len(effects) == 1:
+        return {k.split(".", 1)[1]: v for k, v in mine.items()}
+    return mine
+
+
+def _refit(model: Model, effect: str, record, values, seed: int) -> Calibration:
+    """The local refit with ``effect`` added, from the parent's optimum."""
+    child = model.with_effect(effect)
+    return calibrate(
+        child,
+        record,
+        method="local",
+        identify=False,
+        start_values=nested_start(child, effect, values),
+        seed=seed,
+        exact_polish=False,
+    )
+
+
+def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
+    """The time-invariant candidates a pair is built from: the PAIR_POOL best by score and
+    the PAIR_POOL best by their single refit's error.  An effect missing together with another
+    may point the residual its way strongly but refit poorly alone (elastic bearings under an
+    undamped bridge's ringing), or refit well alone at an implausible value (a damping ratio
+    of 80 % imitating the bearings' settlement)."""
+    fixed = [
+        c
+        for c in candidates
+        if c.p_value < REFIT_P and c.dof > 0 and not get_effect(c.effect).time_varying
+    ]
+    by_score = sorted(fixed, key=lambda c: -c.score)[:PAIR_POOL]
+    refitted = [c for c in fixed if math.isfinite(c.refit_error)]
+    by_refit = sorted(refitted, key=lambda c: c.refit_error)[:PAIR_POOL]
+    return list({c.effect: c for c in by_score + by_refit}.values())
+
+
+def _pairs(model: Model, pool: list[Candidate]) -> list[tuple[str, str]]:
+    """The pool's pairs that make a valid model (no conflicting effects)."""
+    out = []
+    for a, b in itertools.combinations(pool, 2):
+        try:
+            with_effects(model, (a.effect, b.effect))
+        except EffectError:
+            continue
+        out.append(tuple(sorted((a.effect, b.effect))))
+    return out
+
+
+def _reason(judge: _Judge, windows, bands) -> tuple[str, str]:
+    """The verdict and the sentence that says why."""
+    cal = judge.calibration
+    ratio = cal.error / cal.noise_floor
+    if judge.best is not None:
+        cand = judge.best[1]
+        together = " together (neither alone reaches the noise)" if "+" in cand.effect else ""
+        return cand.effect, (
+            f"adding {' and '.join(effects_of(cand.effect))}{together} lowers the error from "
+            f"{cal.error:.4g} to {cand.refit_error:.4g} (noise floor {cal.noise_floor:.4g}); "
+            f"likelihood ratio p = {cand.refit_p_value:.2g} against {judge.alpha / judge.m:.2g} "
+            f"({judge.alpha:g} over {judge.m} candidates), BIC drop {cand.bic_drop:.1f}"
+        )
+    if ratio > COMPLETE_RATIO:
+        worst = max(
+            (w for w in windows if math.isfinite(w.error)), key=lambda w: w.error - w.noise_floor
+        )
+        band = max(bands, key=lambda b: b.error - b.noise_floor)
+        return "unexplained", (
+            f"error {ratio:.2f} x the noise floor and no library effect lowers it "
+            f"significantly; the residual sits in window {worst.name} "
+            f"({worst.t_start_s:.2f} to {worst.t_end_s:.2f} s, error {worst.error:.4g}) and in "
+            f"the {band.name} band"
+        )
+    return "none", (
+        f"error {ratio:.2f} x the noise floor and no effect lowers it significantly "
+        f"(family-wise level {judge.alpha:g})"
+    )
+
+
+def _refit_candidates(
+    model: Model,
+    record: PassageRecord,
+    calibration: Calibration,
+    candidates: list[Candidate],
+    judge: _Judge,
+    n_refit: int,
+    seed: int,
+) -> list[Candidate]:
+    """Refit the promising candidates (time-invariant first, a time-stepping one last, pairs
+    when no single effect reaches the noise) and judge each; returns the pairs tried."""
+    values = dict(calibration.values)
+    far = calibration.error > COMPLETE_RATIO * calibration.noise_floor
+    promising = [c for c in candidates if c.p_value < REFIT_P]
+    if far:
+        promising = promising or candidates  # far from the noise: the best few, whatever
+    else:
+        # near the noise the steps are small and the linearised one predicts the refit
+        promising = [c for c in promising if _may_be_practical(c, calibration)]
+    varying = [c for c in promising if get_effect(c.effect).time_varying]
+    fixed = [c for c in promising if not get_effect(c.effect).time_varying]
+    # a multimodal effect's linearised score says little about what its refit will find
+    chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
+    for cand in chosen:
+        judge(cand, _refit(model, cand.effect, record, values, seed))
+    if far and not judge.complete:
+        # a local refit can stop in another basin of a multimodal parameter (the speed), and
+        # a pair is searched only once the singles have had their global refit
+        profiled = [c for c in chosen if _profiled(c.effect)]
+        retry = profiled + [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
+        for cand in retry:
+            wide = global_refit(model, cand.effect, record, values, seed)
+            if wide.error < cand.refit_error:
+                judge(cand, wide)
+    # a time-stepping refit costs about a hundred runs of half a second: only when no
+    # time-invariant effect has brought the record to the noise
+    if not judge.complete:
+        for cand in varying[:N_TIME_VARYING]:
+            judge(cand, _refit(model, cand.effect, record, values, seed))
+    pairs: list[Candidate] = []
+    if far and not judge.complete:
+        judge.single = judge.best
+        for a, b in _pairs(model, pair_pool(candidates)):
+            cand = Candidate(
+                effect=f"{a}+{b}",
+                score=float("nan"),
+                p_value=float("nan"),
+                dof=sum(len(get_effect(e).params) for e in (a, b)),
+                expected_error=float("nan"),
+            )
+            judge.pair(cand, global_refit(model, (a, b), record, values, seed))
+            pairs.append(cand)
+    return pairs
 
 
 def diagnose(
@@ -188,14 +419,14 @@ def diagnose(
     Returns
     -------
     Diagnosis
-        With ``verdict`` an effect name, ``"none"`` (the model explains the record to the noise)
-        or ``"unexplained"`` (the error stays above the noise but no library effect reduces it
-        significantly; ``reason`` says where the residual sits).
+        With ``verdict`` an effect name, two joined by ``+`` (a pair that only together
+        explains the record; :func:`effects_of`), ``"none"`` (the model explains the record to
+        the noise) or ``"unexplained"`` (the error stays above the noise but no library effect
+        reduces it significantly; ``reason`` says where the residual sits).
     """
     values = dict(calibration.values)
     residual = record.w_m - calibration.simulated_m
     whiten = Whitener.from_quiet(record.w_m[record.quiet])
-    lc = model.load_case(values)
     t_rel = record.t_s - values["base.t_entry_s"]
     windows = residual_windows(
         t_rel,
@@ -203,7 +434,7 @@ def diagnose(
         residual,
         record.noise_std_m,
         model.case.train,
-        lc.speed_m_s,
+        model.load_case(values).speed_m_s,
         model.case.span_m,
     )
     f1 = float(natural_frequencies(model.system(values), 1)[0])
@@ -214,120 +445,23 @@ def diagnose(
     candidates = scan(
         model, record, values, calibration.fitted, residual, whiten, notes, time_varying
     )
-    m = max(len(candidates), 1)
-    chi0 = _whitened_chi2(whiten, residual)
-    n_eff = max(len(residual) - 1, 1)
-    best: tuple[float, Candidate, Calibration] | None = None
-    complete = COMPLETE_RATIO * calibration.noise_floor
-    far = calibration.error > complete
-    promising = [c for c in candidates if c.p_value < REFIT_P]
-    if far:
-        promising = promising or candidates  # far from the noise: the best few, whatever
-    else:
-        # near the noise the steps are small and the linearised one predicts the refit
-        promising = [c for c in promising if _may_be_practical(c, calibration)]
-    # the time-stepping candidates are refitted last (below), the best-ranked one at most
-    varying = [c for c in promising if get_effect(c.effect).time_varying]
-    fixed = [c for c in promising if not get_effect(c.effect).time_varying]
-    # a multimodal effect's linearised score says little about what its refit will find
-    chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
-    excess = calibration.error - calibration.noise_floor
-
-    def judge(cand: Candidate, refit: Calibration) -> None:
-        """Record a candidate's refit and keep it as the verdict if it is the best so far."""
-        nonlocal best
-        drop = chi0 - _whitened_chi2(whiten, record.w_m - refit.simulated_m)
-        k = max(len(refit.fitted) - len(calibration.fitted), 1)
-        cand.refit_error = refit.error
-        prefix = f"{cand.effect}."
-        cand.params = {
-            key[len(prefix) :]: v for key, v in refit.values.items() if key.startswith(prefix)
-        }
-        cand.std = {key[len(prefix) :]: v for key, v in refit.std.items() if key.startswith(prefix)}
-        cand.refit_p_value = (
-            float(scipy.stats.chi2.sf(max(drop, 0.0), k)) * 0.5 if drop > 0 else 1.0
-        )
-        cand.bic_drop = drop - k * math.log(n_eff)
-        explains = calibration.error - refit.error >= EXPLAIN_FRACTION * excess
-        practical = explained_floors(calibration.error, refit.error, calibration.noise_floor)
-        significant = (
-            cand.refit_p_value < alpha / m
-            and cand.bic_drop > 0
-            and explains
-            and practical >= PRACTICAL_FLOORS
-        )
-        if significant and (best is None or cand.bic_drop > best[0]):
-            best = (cand.bic_drop, cand, refit)
-
-    def refit_with(cand: Candidate, method: str) -> Calibration:
-        child = model.with_effect(cand.effect)
-        return calibrate(
-            child,
-            record,
-            method=method,
-            identify=False,
-            start_values=nested_start(child, cand.effect, values),
-            seed=seed,
-            exact_polish=False,
-        )
-
-    for cand in chosen:
-        judge(cand, refit_with(cand, "local"))
-    if best is None and far:
-        profiled = [c for c in chosen if _profiled(c.effect)]  # chosen: time-invariant only
-        retry = profiled + [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
-        for cand in retry:
-            wide = global_refit(model, cand.effect, record, values, seed)
-            if wide.error < cand.refit_error:
-                judge(cand, wide)
-    # a time-stepping refit costs about a hundred runs of half a second: only when no
-    # time-invariant effect has brought the record to the noise
-    if best is None or best[2].error > complete:
-        for cand in varying[:N_TIME_VARYING]:
-            judge(cand, refit_with(cand, "local"))
-    refitted = [c for c in candidates if math.isfinite(c.bic_drop)]
+    judge = _Judge(record, calibration, whiten, m=max(len(candidates), 1), alpha=alpha)
+    pairs = _refit_candidates(model, record, calibration, candidates, judge, n_refit, seed)
+    refitted = [c for c in candidates + pairs if math.isfinite(c.bic_drop)]
     rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
-    candidates = sorted(refitted, key=lambda c: -c.bic_drop) + rest
-    ratio = calibration.error / calibration.noise_floor
-    if best is not None:
-        cand = best[1]
-        verdict = cand.effect
-        reason = (
-            f"adding {cand.effect} lowers the error from {calibration.error:.4g} to "
-            f"{cand.refit_error:.4g} (noise floor {calibration.noise_floor:.4g}); likelihood "
-            f"ratio p = {cand.refit_p_value:.2g} against {alpha / m:.2g} "
-            f"({alpha:g} over {m} candidates), BIC drop {cand.bic_drop:.1f}"
-        )
-    elif ratio > COMPLETE_RATIO:
-        worst = max(
-            (w for w in windows if math.isfinite(w.error)), key=lambda w: w.error - w.noise_floor
-        )
-        band = max(bands, key=lambda b: b.error - b.noise_floor)
-        verdict = "unexplained"
-        reason = (
-            f"error {ratio:.2f} x the noise floor and no library effect lowers it "
-            f"significantly; the residual sits in window {worst.name} "
-            f"({worst.t_start_s:.2f} to {worst.t_end_s:.2f} s, error {worst.error:.4g}) and in "
-            f"the {band.name} band"
-        )
-    else:
-        verdict = "none"
-        reason = (
-            f"error {ratio:.2f} x the noise floor and no effect lowers it significantly "
-            f"(family-wise level {alpha:g})"
-        )
+    verdict, reason = _reason(judge, windows, bands)
     return Diagnosis(
         error=calibration.error,
         correlation=calibration.correlation,
         noise_floor=calibration.noise_floor,
         windows=windows,
         bands=bands,
-        candidates=candidates,
+        candidates=sorted(refitted, key=lambda c: -c.bic_drop) + rest,
         verdict=verdict,
         reason=reason,
         residual_m=residual,
         t_rel_s=t_rel,
-        best_refit=best[2] if best else None,
+        best_refit=judge.best[2] if judge.best else None,
         whitener=whiten,
         notes=notes,
     )

@@ -1,6 +1,6 @@
 """The loop of docs/diagnosis.md on one passage: calibrate a model version, diagnose it,
-add the verdict's effect as the next version, calibrate that, until the verdict is ``none`` or
-``unexplained``.
+add the verdict's effect (or pair of effects) as the next version, calibrate that, until the
+verdict is ``none`` or ``unexplained``.
 
 ``ballast model add`` writes :func:`add_effect`'s text; ``ballast demo`` runs
 :func:`diagnose_until_done` on every passage and writes each round to the store.
@@ -54,7 +54,7 @@ def add_effect(parent: ModelVersion, effect: str, out_path: str | Path) -> tuple
     parent : ModelVersion
         The parent version (its ``spec.path`` anchors relative plugin paths).
     effect : str
-        A registered effect's name.
+        A registered effect's name, or a diagnosis's pair verdict ``"a+b"`` (both added).
     out_path : path
         Where the new file will be written (plugin paths are made relative to it).
 
@@ -69,19 +69,22 @@ def add_effect(parent: ModelVersion, effect: str, out_path: str | Path) -> tuple
         For an unknown effect or one the parent already has.
     """
     where = parent.spec.path or "<model>"
-    try:
-        cls = get_effect(effect)
-    except EffectError as exc:
-        raise ModelFileError(f"{where}: cannot add {effect!r}: {exc}") from None
-    if any(c.name == cls.name for c, _ in parent.effects):
-        raise ModelFileError(f"{where}: the model already has {cls.name!r}")
+    added = []
+    for name in effect.split("+"):
+        try:
+            cls = get_effect(name)
+        except EffectError as exc:
+            raise ModelFileError(f"{where}: cannot add {name!r}: {exc}") from None
+        if any(c.name == cls.name for c, _ in parent.effects) or cls in added:
+            raise ModelFileError(f"{where}: the model already has {cls.name!r}")
+        added.append(cls)
     spec = parent.spec
     out_path = Path(out_path)
     parent_dir = spec.path.parent if spec.path is not None else Path.cwd()
     rel = os.path.relpath(parent_dir.resolve(), out_path.parent.resolve())
     stem = spec.name or (spec.path.stem if spec.path is not None else "model")
     lines = [
-        f"name = {_toml_value(stem + '+' + cls.name)}",
+        f"name = {_toml_value(stem + ''.join('+' + cls.name for cls in added))}",
         f"parent = {_toml_value(parent.version_id)}",
     ]
     if spec.dx_m is not None:
@@ -101,9 +104,10 @@ def add_effect(parent: ModelVersion, effect: str, out_path: str | Path) -> tuple
     for c, settings in parent.effects:
         lines.append(f"[effects.{c.name}]")
         lines.extend(f"{k} = {_entry(s)}" for k, s in settings.items())
-    lines.append(f"[effects.{cls.name}]")
-    for p in cls.params:
-        lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
+    for cls in added:
+        lines.append(f"[effects.{cls.name}]")
+        for p in cls.params:
+            lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
     text = "\n".join(lines) + "\n"
     return version_from_text(text, out_path), text
 

@@ -61,6 +61,24 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+def _inside(folder: Path, path: Path) -> bool:
+    """Whether a path, its links followed, stays inside the campaign folder."""
+    return path.resolve().is_relative_to(folder.resolve())
+
+
+def _escape_finding(folder: Path, path: Path) -> Finding:
+    rel = path.relative_to(folder).as_posix()
+    return Finding(
+        rel,
+        "outside_folder",
+        float("nan"),
+        "",
+        "error",
+        f"a link to {path.resolve()}, outside the campaign folder: not read (copy the file "
+        "into the campaign so that its hash and its content are the campaign's)",
+    )
+
+
 def _window_findings(passage, rel: str, streams: list[Stream]) -> list[Finding]:
     """Does the record cover the passage window [start, end)?"""
     if passage.start is None or not streams:
@@ -210,6 +228,9 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
     accel_files = (
         sorted(p for p in accel_dir.rglob("*") if p.is_file()) if accel_dir.is_dir() else []
     )
+    escaped = [p for p in accel_files if not _inside(folder, p)]
+    findings.extend(_escape_finding(folder, p) for p in escaped)
+    accel_files = [p for p in accel_files if p not in escaped]
     by_file: dict[str, dict[int, tuple[str, float]]] = {}
     for a in manifest.accelerometers:
         if a.file is not None:

@@ -4,15 +4,18 @@ results end in ``_``)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.cluster.hierarchy as sch
+from threadpoolctl import ThreadpoolController
 
 from pipeline.oma.ssi import (
     OMAError,
     Poles,
     block_correlations,
+    leading_svd,
     mac,
     mpc,
     mpd,
@@ -41,6 +44,19 @@ class IdentifiedMode:
     kind_order: int = 0
 
 
+#: Largest orders tried in turn when ``max_order`` is None.
+ORDER_STEPS = (20, 30, 40, 60, 80, 120, 160)
+
+
+def _same_modes(a: list[float], b: list[float], f_tol: float) -> bool:
+    return len(a) == len(b) and all(abs(x - y) < f_tol * y for x, y in zip(a, b, strict=True))
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
 def _check_int(name: str, value: object, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
         raise OMAError(
@@ -56,8 +72,9 @@ class SSICov:
     ----------
     i : int
         Block rows of the Toeplitz matrix (lags up to 2i); the paper's 7.
-    max_order : int
-        Largest model order of the stabilization diagram; the paper's n = 20.
+    max_order : int or None
+        Largest model order of the stabilization diagram (the paper's n = 20); None grows it
+        (:data:`ORDER_STEPS`, from one SVD) until the selected modes stop changing.
     n_blocks : int
         Blocks the record is cut into for the uncertainty; the paper's n_b = 70.
     refs : sequence of int, optional
@@ -79,7 +96,7 @@ class SSICov:
     def __init__(
         self,
         i: int = 7,
-        max_order: int = 20,
+        max_order: int | None = 20,
         n_blocks: int = 70,
         refs=None,
         band_Hz: tuple[float, float] | None = (0.3, 40.0),
@@ -106,11 +123,12 @@ class SSICov:
 
     def _validate(self, y: np.ndarray) -> None:
         _check_int("i", self.i, 2)
-        _check_int("max_order", self.max_order, 2)
+        if self.max_order is not None:
+            _check_int("max_order", self.max_order, 2)
         _check_int("n_blocks", self.n_blocks, 2)
         _check_int("decimate", self.decimate, 1)
         n_ch, n = y.shape
-        if self.max_order > n_ch * self.i:
+        if self.max_order is not None and self.max_order > n_ch * self.i:
             raise OMAError(
                 f"The 'max_order' parameter of SSICov must be <= n_ch * i = {n_ch * self.i} "
                 f"(channels x block rows). Got {self.max_order} instead."
@@ -134,8 +152,14 @@ class SSICov:
         """Identify the modes of ``y`` (channels x samples, m/s^2) sampled at ``fs`` (Hz).
 
         ``delays_s`` gives each channel's sampling delay (the chain offset): the shapes are
-        corrected by ``exp(-lam tau)`` before they are formed.
+        corrected by ``exp(-lam tau)`` before they are formed. BLAS runs on one thread: the
+        factorisations of a few hundred rows are faster so on a shared two-core machine, and
+        the other core stays free.
         """
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return self._fit(y, fs, delays_s)
+
+    def _fit(self, y: np.ndarray, fs: float, delays_s: np.ndarray | None) -> SSICov:
         y = np.asarray(y, dtype=float)
         if y.ndim != 2:
             raise OMAError(f"records must be (channels, samples), got shape {y.shape}")
@@ -146,15 +170,55 @@ class SSICov:
         r_blocks = block_correlations(y, refs, 2 * self.i, self.n_blocks)
         t = toeplitz(r_blocks.mean(axis=0), self.i)
         u, s, _ = np.linalg.svd(t)
-        orders = list(range(2, self.max_order + 1, 2))
         delays = np.zeros(n_ch) if delays_s is None else np.asarray(delays_s, float)
         self.fs_ = fs
         self.singular_values_ = s
-        self.poles_ = [self._correct(poles_from_svd(u, s, n_ch, n, fs), delays) for n in orders]
-        self.stable_ = self._stability()
-        self.modes_ = self._select(orders)
+        self._poles_of = lambda n: self._correct(poles_from_svd(u, s, n_ch, n, fs), delays)
+        self.poles_ = []
+        if self.max_order is None:
+            self._grow_order(n_ch * self.i)
+        else:
+            self._identify(self.max_order)
+            self.max_order_ = self.max_order
+            self.order_search_ = []
+            self.order_reason_ = "given"
         self._uncertainty(r_blocks, n_ch, delays)
         return self
+
+    def _identify(self, max_order: int) -> None:
+        """Poles, stability and modes up to ``max_order`` (the poles of smaller orders are
+        kept from earlier calls: every order comes from the same SVD)."""
+        orders = list(range(2, max_order + 1, 2))
+        known = {p.order: p for p in self.poles_}
+        self.poles_ = [known.get(n) or self._poles_of(n) for n in orders]
+        self.stable_ = self._stability()
+        self.modes_ = self._select(orders)
+
+    def _grow_order(self, cap: int) -> None:
+        """Grow the largest order through :data:`ORDER_STEPS` until the modes of one step are
+        those of the step before (same number, each within ``f_tol``); keep the smaller."""
+        steps = [n for n in ORDER_STEPS if n <= cap] or [cap - cap % 2]
+        self.order_search_ = []
+        prev = None
+        for n in steps:
+            self._identify(n)
+            f = [m.f_Hz for m in self.modes_]
+            self.order_search_.append((n, f))
+            if prev is not None and f and _same_modes(prev[1], f, self.f_tol):
+                self._identify(prev[0])
+                self.max_order_ = prev[0]
+                self.order_reason_ = (
+                    f"the {len(f)} modes at orders up to {prev[0]} are those up to {n}"
+                )
+                return
+            prev = (n, f)
+        self.max_order_ = steps[-1]
+        limit = f" (channels x i = {cap} allow no more)" if cap < ORDER_STEPS[-1] else ""
+        self.order_reason_ = (
+            f"the modes still changed at the largest order tried, {steps[-1]}{limit}"
+            if self.modes_
+            else f"no mode at any order tried, up to {steps[-1]}{limit}"
+        )
 
     @staticmethod
     def _correct(p: Poles, delays: np.ndarray) -> Poles:
@@ -230,8 +294,9 @@ class SSICov:
 
     def _uncertainty(self, r_blocks: np.ndarray, n_ch: int, delays: np.ndarray) -> None:
         per_mode: list[list[tuple[float, float]]] = [[] for _ in self.modes_]
-        for b in range(len(r_blocks)):
-            u, s, _ = np.linalg.svd(toeplitz(r_blocks[b], self.i))
+        top = max((m.order for m in self.modes_), default=0)
+        for b in range(len(r_blocks) if top else 0):
+            u, s = leading_svd(toeplitz(r_blocks[b], self.i), top)
             cache: dict[int, Poles] = {}
             for m, mode in enumerate(self.modes_):
                 if mode.order not in cache:

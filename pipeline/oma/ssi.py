@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 
@@ -67,6 +68,16 @@ class Poles:
     def zeta(self) -> np.ndarray:
         """Damping ratios."""
         return -self.lam.real / np.abs(self.lam)
+
+
+def leading_svd(t: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` largest singular values of ``t`` and their left singular vectors, from the
+    eigenvectors of ``t t^T`` (a fraction of a full SVD's cost; the values used, far above
+    ``sqrt(eps)`` times the largest, keep their precision)."""
+    m = t.shape[0]
+    k = min(k, m)
+    w, v = scipy.linalg.eigh(t @ t.T, subset_by_index=[m - k, m - 1], driver="evr")
+    return v[:, ::-1], np.sqrt(np.maximum(w[::-1], 0.0))
 
 
 def poles_from_svd(u: np.ndarray, s: np.ndarray, n_ch: int, order: int, fs: float) -> Poles:

@@ -200,7 +200,8 @@ class Model:
 
     Notes
     -----
-    A train with ``weights_known = False`` gets ``load_scale`` in its base model.
+    The train's implied effects (:meth:`pipeline.physics.trains.Train.implied_effects`, e.g.
+    ``load_scale`` for nominal loads) are added first when the model lacks them.
 
     Raises
     ------
@@ -230,15 +231,11 @@ class Model:
         #: What the model did on its own that a user should be told.
         self.notes: list[str] = []
         effects = list(effects)
-        if not case.train.weights_known and not any(
-            resolve_effect(e[0] if isinstance(e, tuple) else e).name == "load_scale"
-            for e in effects
-        ):
-            effects.insert(0, "load_scale")  # nominal loads: the base fits the train's weight
-            self.notes.append(
-                f"train {case.train.name!r} has weights_known = false: its loads are nominal "
-                "and load_scale.scale is fitted"
-            )
+        named = {resolve_effect(e[0] if isinstance(e, tuple) else e).name for e in effects}
+        for name, reason in reversed(case.train.implied_effects().items()):
+            if name not in named:
+                effects.insert(0, name)
+                self.notes.append(reason)
         for item in effects:
             eff, settings = item if isinstance(item, tuple) else (item, {})
             cls = resolve_effect(eff)
@@ -369,7 +366,7 @@ class Model:
     def load_case(self, values: Mapping[str, float] | None = None) -> LoadCase:
         """The load case at the given parameter values."""
         v = self.values(values)
-        case = LoadCase(self.case.train, self.case.speed_m_s)
+        case = LoadCase.of(self.case.train, self.case.speed_m_s)
         for cls in self.effects:
             case = cls().loads(case, self._effect_values(cls, v))
         return case
@@ -413,7 +410,7 @@ class Model:
         system = self.system(v)
         lc = self.load_case(v)
         t_rel = np.atleast_1d(np.asarray(t_s, float)) - v["base.t_entry_s"]
-        u = nodal_loads(lc.forces(), lc.speed_m_s, t_rel, self.grid.x_nodes, spread_m=lc.spread_m)
+        u = nodal_loads(lc.forces, lc.speed_m_s, t_rel, self.grid.x_nodes, spread_m=lc.spread_m)
         c = system.output_matrix(self._outputs(x_out_m))
         w = c @ np.linalg.solve(system.K, system.load_matrix() @ u)
         return self._measure(t_rel, w, v)
@@ -461,7 +458,7 @@ class Model:
                 "before it"
             )
         t_run = np.concatenate([t_rel[0] - dt * np.arange(lead, 0, -1), t_rel])
-        riders = forces.riders()
+        riders = forces.riders
         if riders.active:
             if forces.spread_m > 0:
                 raise EffectError(
@@ -470,13 +467,13 @@ class Model:
                 )
             try:
                 w = simulate_time_varying(
-                    self.system(v), forces.forces(), forces.speed_m_s, t_run, riders, x_out
+                    self.system(v), forces.forces, forces.speed_m_s, t_run, riders, x_out
                 )[:, lead:]
             except TimeVaryingError as exc:
                 raise EffectError(str(exc)) from None
             return self._measure(t_rel, w, v)
         solver = self.solver(v)
-        args = (forces.forces(), forces.speed_m_s, t_run, self.grid.x_nodes)
+        args = (forces.forces, forces.speed_m_s, t_run, self.grid.x_nodes)
         u = nodal_loads(*args, spread_m=forces.spread_m, sparse=True)
         kinks = load_kinks(*args, spread_m=forces.spread_m)
         w = solver.run(u, dt, solver.output_matrix(x_out), kinks)[:, lead:]

@@ -82,6 +82,7 @@ class ModelVersion:
     def build(self, case: BridgeCase) -> Model:
         """The :class:`Model` of this version for a base case (base values checked here)."""
         where = str(self.spec.path or "<model>")
+        check_base(self.spec.base, where)
         declared = {p.name for p in base_params(case)}
         unknown = sorted(set(self.spec.base) - declared)
         if unknown:
@@ -100,10 +101,27 @@ class ModelVersion:
 
 
 def load_plugins(spec: ModelSpec) -> None:
-    """Import the user modules a model file names (relative to the file), registering effects."""
-    root = spec.path.parent if spec.path is not None else Path.cwd()
+    """Import the user modules a model file names, registering effects.
+
+    A plugin is code that runs: only modules in the model file's folder or below it are
+    imported (after links are followed); a path that leaves it (``../x.py``, an absolute
+    path elsewhere, a link out) is refused.  Effects from anywhere else come from installed
+    packages (entry-point group ``ballast.effects``).
+
+    Raises
+    ------
+    ModelFileError
+        A module outside the folder, missing, or failing to import.
+    """
+    root = (spec.path.parent if spec.path is not None else Path.cwd()).resolve()
     for rel in spec.plugins:
         path = (root / rel).resolve()
+        if not path.is_relative_to(root):
+            raise ModelFileError(
+                f"{spec.path}: plugins: {rel!r} is outside the model file's folder {root} "
+                "(a plugin is code that runs: put the module beside the model file, or "
+                "install it as a package with a ballast.effects entry point)"
+            )
         if not path.is_file():
             raise ModelFileError(f"{spec.path}: plugins: no such module {rel!r} (looked at {path})")
         name = f"ballast_plugin_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
@@ -121,6 +139,35 @@ def load_plugins(spec: ModelSpec) -> None:
             raise ModelFileError(
                 f"{spec.path}: plugins: importing {rel!r} failed: {exc!r}"
             ) from exc
+
+
+#: Base parameters that are physically positive (a stiffness).
+POSITIVE_BASE = ("EI_Nm2",)
+
+
+def check_base(base: dict[str, ParamEntry], where: str) -> None:
+    """``[base]`` names only base parameters, and a stiffness is > 0 (value and bounds).
+
+    Raises
+    ------
+    ModelFileError
+        Naming the file and the key.
+    """
+    known = set(BASE_FIT_DEFAULTS)
+    for key, entry in base.items():
+        if key not in known:
+            raise ModelFileError(
+                f"{where}: base.{key}: unknown base parameter{suggest(key, known)}; "
+                f"allowed: {sorted(known)}"
+            )
+        if key not in POSITIVE_BASE:
+            continue
+        if entry.value is not None and not entry.value > 0:
+            raise ModelFileError(f"{where}: base.{key}: must be > 0, got {entry.value!r}")
+        if entry.bounds is not None and not entry.bounds[0] > 0:
+            raise ModelFileError(
+                f"{where}: base.{key}.bounds: the low bound must be > 0, got {entry.bounds[0]!r}"
+            )
 
 
 def resolve(spec: ModelSpec) -> ModelVersion:

@@ -76,6 +76,15 @@ class Forces:
         """Distance from the first to the last force (m)."""
         return float(self.offsets_m.max() - self.offsets_m.min())
 
+    @property
+    def total_N(self) -> float:
+        """The sum of the forces (N)."""
+        return float(self.loads_N.sum())
+
+    def scaled(self, factor: float) -> Forces:
+        """The same forces times ``factor``."""
+        return Forces(self.offsets_m, self.loads_N * factor)
+
 
 @dataclass(frozen=True)
 class Train:
@@ -173,6 +182,16 @@ class Train:
         loads[:-1] += half
         loads[1:] += half
         return Forces(ends, loads)
+
+    def implied_effects(self) -> dict[str, str]:
+        """Effects every model of this train carries, each with the reason a user is told:
+        ``load_scale`` when the axle loads are nominal (``weights_known = false``)."""
+        if self.weights_known:
+            return {}
+        return {
+            "load_scale": f"train {self.name!r} has weights_known = false: its loads are "
+            "nominal and load_scale.scale is fitted"
+        }
 
     def dominant_length_m(self) -> float:
         """The vehicle length that recurs most (ties: the longest): L_v of the paper's Eq. 27."""

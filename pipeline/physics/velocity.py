@@ -114,7 +114,7 @@ def velocity_study(
         model = model.with_effect("bridge_damping")
     base_values = model.values()
     lc = model.load_case(base_values)
-    forces = lc.forces() if forces is None else forces
+    forces = lc.forces if forces is None else forces
     x = model.case.span_m / 2 if x_m is None else float(x_m)
     L_v = model.case.train.dominant_length_m() if L_v_m is None else float(L_v_m)
     f1 = float(natural_frequencies(model.system({**base_values, "bridge_damping.zeta": 0.0}), 1)[0])

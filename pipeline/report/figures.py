@@ -118,7 +118,11 @@ def plot_stabilization(result, y, fs: float, path: str | Path) -> Path:
     ax.set_ylabel("model order")
     ax.set_zorder(ax2.get_zorder() + 1)
     ax.patch.set_visible(False)
-    ax.set_title("SSI-COV stabilization diagram (filled: stable; red: selected modes)")
+    ax.set_title(
+        "SSI-COV stabilization diagram (filled: stable; red: selected modes)\n"
+        + result.settings_text(),
+        fontsize=10,
+    )
     return _save(fig, path)
 
 

@@ -168,7 +168,7 @@ def simulate_passage(
     model = Model(
         case, [(name, dict(vals)) for name, vals in p.effects], dx_m=default_dx(spec.span_m) / 4
     )
-    t_clear = clearing_time_s(model.load_case().forces(), true_speed, spec.span_m)
+    t_clear = clearing_time_s(model.load_case().forces, true_speed, spec.span_m)
     n = round((p.lead_s + t_clear + p.tail_s) * 1000)
     t = np.arange(n) / 1000.0
     w = model.simulate(t, {"base.t_entry_s": p.lead_s})[0]

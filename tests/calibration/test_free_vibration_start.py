@@ -10,7 +10,7 @@ import pytest
 from pipeline.calibration.fit import _start_and_space, anchored_start
 from pipeline.physics.effects import ParamSetting
 from pipeline.physics.model import Model
-from tests.diagnosis.reference import load_case
+from tests.support.reference_cases import load_case
 
 
 @pytest.mark.parametrize("factor", [0.96, 1.04])

@@ -8,7 +8,7 @@ from pipeline.calibration.fit import calibrate
 from pipeline.calibration.paper_study import TABLE2, paper_model, table4
 from pipeline.calibration.space import ParameterSpace
 from pipeline.synth.campaign import PassageSpec
-from tests.calibration.synthetic import fit_model, noisy_record, truth_passage
+from tests.support.synthetic import fit_model, noisy_record, truth_passage
 
 
 def test_table4_ballast_layer_does_not_move_peak_or_cosine():

@@ -11,7 +11,7 @@ import pytest
 
 from pipeline.calibration.fit import calibrate
 from pipeline.synth.campaign import PassageSpec
-from tests.calibration.synthetic import SPEC, fit_model, noisy_record, truth_passage
+from tests.support.synthetic import SPEC, fit_model, noisy_record, truth_passage
 
 SEEDS = range(10)
 FAST_SEEDS = range(3)

@@ -11,9 +11,9 @@ import pytest
 
 from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
 from storage.delta import Store
-from tests.ballast_cli import run_ballast
-from tests.effect_plugin import NAME as EP_EFFECT
-from tests.effect_plugin import install_plugin
+from tests.support.cli import run_ballast
+from tests.support.effect_plugin import NAME as EP_EFFECT
+from tests.support.effect_plugin import install_plugin
 
 USER_EFFECT = '''
 from dataclasses import dataclass

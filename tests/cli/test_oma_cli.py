@@ -1,5 +1,5 @@
 """``ballast oma`` and ``ballast update-beam`` on ../shared/data/sample-campaign (files written by
-an independent FE code) with the paper's SSI parameters."""
+an independent FE code) with the automatic SSI settings, and the paper's preset."""
 
 import json
 import subprocess
@@ -38,15 +38,21 @@ def identified(tmp_path_factory):
 
 
 @needs_sample
-def test_truth_modes_within_half_a_percent_and_classified(identified):
+def test_truth_modes_within_a_fifth_of_a_percent_and_classified(identified):
     _, out, truth = identified
-    assert set(out) >= {"campaign", "modes"}
+    assert set(out) >= {"campaign", "modes", "settings", "findings"}
+    assert out["findings"] == []
+    settings = out["settings"]
+    assert settings["preset"] == "auto"
+    assert [c["name"] for c in settings["choices"]] == ["decimate", "i", "max_order", "n_blocks"]
+    assert all(c["source"] == "auto" and c["reason"] for c in settings["choices"])
     modes = out["modes"]
     assert [m["f_Hz"] for m in modes] == sorted(m["f_Hz"] for m in modes)
     assert len(modes) == len(truth["modes"]) == 4
     for t in truth["modes"]:
         m = min(modes, key=lambda m: abs(m["f_Hz"] - t["f_Hz"]))
-        assert m["f_Hz"] == pytest.approx(t["f_Hz"], rel=5e-3)
+        assert m["f_Hz"] == pytest.approx(t["f_Hz"], rel=2e-3)
+        assert m["zeta"] == pytest.approx(t["zeta"], rel=0.25)
         assert (m["kind"], m["order"]) == (t["kind"], t["order"])
         ids = sorted(t["shape"])
         assert (
@@ -77,6 +83,25 @@ def test_update_beam_and_tables(identified):
     assert s.read("poles").num_rows > 20
     again = run("oma", "sample-campaign", "--store", str(store))
     assert again.returncode == 0 and s.read("modes").num_rows == 4  # idempotent
+    assert "i = " in again.stdout and "(auto: lowest frequency of interest" in again.stdout
+
+
+@needs_sample
+def test_paper_preset_and_given_settings(identified):
+    store, _, truth = identified
+    r = run("oma", "sample-campaign", "--store", str(store), "--preset", "paper", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    s = out["settings"]
+    assert (s["i"], s["max_order"], s["n_blocks"], s["rate_Hz"]) == (7, 20, 70, 100.0)
+    # i = 7 spans 0.6 periods of the first modes: the close torsion mode's damping comes out
+    # far too high (docs/oma.md), which the automatic settings above do not do
+    torsion = next(m for m in out["modes"] if (m["kind"], m["order"]) == ("torsion", 1))
+    true = next(m for m in truth["modes"] if (m["kind"], m["order"]) == ("torsion", 1))
+    assert torsion["zeta"] > 1.3 * true["zeta"]
+    r = run("oma", "sample-campaign", "--store", str(store), "--preset", "paper", "--i", "15")
+    assert r.returncode == 0, r.stderr
+    assert "i=15, n<=20" in r.stdout and "i = 15 (given)" in r.stdout
 
 
 def test_unknown_campaign_is_a_clear_error(tmp_path):
@@ -104,12 +129,15 @@ def test_rate_mismatch_and_short_record_are_refused(tiny_campaign, tmp_path):
         [("XX.C2.01.HNZ", 1_620_802_800_001_500_000, 200.0, counts)],
     )
     assert run("ingest", str(tiny_campaign), "--store", str(store)).returncode == 0
-    r = run("oma", "tiny", "--store", str(store))
+    r = run("oma", "tiny", "--store", str(store), "--preset", "paper")
     assert (
         r.returncode == 2
         and "The 'max_order' parameter of SSICov must be <= n_ch * i = 14" in r.stderr
     )
-    r = run("oma", "tiny", "--store", str(store), "--order", "10")
+    r = run("oma", "tiny", "--store", str(store))  # automatic: noise, so a finding, not a bare 0
+    assert r.returncode == 0, r.stderr
+    assert "0 modes" in r.stdout and "warning: oma: no_modes: no mode identified" in r.stdout
+    r = run("oma", "tiny", "--store", str(store), "--preset", "paper", "--order", "10")
     assert (
         r.returncode == 2
         and "the record has 4000 samples" in r.stderr

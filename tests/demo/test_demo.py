@@ -1,14 +1,14 @@
 """``ballast demo`` checked against the synthetic truth it was made from: the hidden effects
 found, the modes within 0.5 %, EI within 2 %, the error falling to the noise floor, and the
 parameters the loop fitted within 3 standard deviations of their hidden values.  The default
-suite runs the smaller demo (tests/demo_run.py); the full-size demo is slow-marked."""
+suite runs the smaller demo (tests/support/demo_run.py); the full-size demo is slow-marked."""
 
 from itertools import pairwise
 
 import pytest
 
 from pipeline.synth.demo import DEMO_PASSAGES, hidden_effects
-from tests.demo_run import SMALL, run_demo
+from tests.support.demo_run import SMALL, run_demo
 
 #: The issue's tolerances: identified frequencies within 0.5 % of the truth, EI within 2 %.
 F_TOL, EI_TOL = 0.005, 0.02

@@ -5,7 +5,7 @@ noise floor and recovers its parameter within 3 reported standard deviations."""
 
 import pytest
 
-from tests.diagnosis.hidden import loop, passage_with, record_for
+from tests.support.hidden import loop, passage_with, record_for
 
 # (hidden effect, its settings, the parameter to recover, speed factor); the base has no
 # damping, so except for bridge_damping itself the truth has none either

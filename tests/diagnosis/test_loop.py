@@ -2,6 +2,7 @@
 falling at each step; an effect outside the library ends in ``unexplained`` (never a false
 ``none``); with nothing hidden the verdict is ``none`` (the 40-seed false-alarm study is slow)."""
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,13 +10,13 @@ import pytest
 
 from pipeline.calibration.fit import calibrate
 from pipeline.diagnosis import diagnose
-from pipeline.diagnosis.diagnose import COMPLETE_RATIO
+from pipeline.diagnosis.diagnose import COMPLETE_RATIO, effects_of
 from pipeline.physics.effects import Effect, Param
 from pipeline.physics.model import BridgeCase, Model, default_dx
 from pipeline.physics.trains import Train
 from pipeline.synth.campaign import TRAIN_TABLES
-from tests.calibration.synthetic import SPEC, fit_model, noisy_record
-from tests.diagnosis.hidden import loop, passage_with, record_for
+from tests.support.hidden import loop, passage_with, record_for
+from tests.support.synthetic import SPEC, fit_model, noisy_record
 
 
 @pytest.mark.slow
@@ -30,11 +31,12 @@ def test_two_hidden_effects_are_found_in_turn_and_the_error_falls():
     rec = record_for(passage, seed=5)
     rounds = loop(passage, rec, start_effects=["bridge_damping"], rounds=3)
     verdicts = [r.diagnosis.verdict for r in rounds]
-    assert set(verdicts[:2]) == {"speed_error", "sensor_drift"}, verdicts
-    assert verdicts[2] == "none"
+    found = {e for v in verdicts[:-1] for e in effects_of(v)}
+    assert found == {"speed_error", "sensor_drift"}, verdicts
+    assert verdicts[-1] == "none"
     errors = [r.calibration.error for r in rounds]
-    assert errors[0] > errors[1] > errors[2]
-    assert errors[2] < COMPLETE_RATIO * rounds[2].calibration.noise_floor
+    assert all(a > b for a, b in itertools.pairwise(errors)), errors
+    assert errors[-1] < COMPLETE_RATIO * rounds[-1].calibration.noise_floor
 
 
 @dataclass(frozen=True)

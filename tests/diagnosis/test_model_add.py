@@ -32,12 +32,17 @@ def test_child_keeps_the_parent_and_records_it(tmp_path):
 
 
 def test_plugins_are_made_relative_to_the_new_file(tmp_path):
-    (tmp_path / "fx.py").write_text("")
-    parent_path = tmp_path / "base.toml"
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "fx.py").write_text("")
+    parent_path = sub / "base.toml"
     parent_path.write_text('name = "base"\nplugins = ["fx.py"]\n')
     parent = load_model_version(parent_path)
-    child, text = add_effect(parent, "bridge_damping", tmp_path / "deeper" / "child.toml")
-    assert 'plugins = ["../fx.py"]' in text and child.spec.plugins == ("../fx.py",)
+    child, text = add_effect(parent, "bridge_damping", tmp_path / "child.toml")
+    assert 'plugins = ["sub/fx.py"]' in text and child.spec.plugins == ("sub/fx.py",)
+    # plugins load only from the model file's folder or below (docs/ingest.md)
+    with pytest.raises(ModelFileError, match=r"'\.\./fx\.py' is outside the model file's folder"):
+        add_effect(parent, "bridge_damping", sub / "deeper" / "child.toml")
 
 
 def test_unknown_and_duplicate_effects_are_refused(tmp_path):
@@ -48,3 +53,19 @@ def test_unknown_and_duplicate_effects_are_refused(tmp_path):
         add_effect(parent, "sensor_drfit", tmp_path / "x.toml")
     with pytest.raises(ModelFileError, match="already has 'bridge_damping'"):
         add_effect(parent, "bridge_damping", tmp_path / "x.toml")
+
+
+def test_a_pair_verdict_adds_both_effects(tmp_path):
+    p = tmp_path / "m.toml"
+    p.write_text('name = "m"\n[effects.axle_loads]\n')
+    parent = load_model_version(p)
+    child, _ = add_effect(parent, "bridge_damping+elastic_bearings", tmp_path / "x.toml")
+    assert [c.name for c, _ in child.effects] == [
+        "axle_loads",
+        "bridge_damping",
+        "elastic_bearings",
+    ]
+    assert child.name == "m+bridge_damping+elastic_bearings"
+    assert all(s.fit for _, settings in child.effects[1:] for s in settings.values())
+    with pytest.raises(ModelFileError, match="already has 'axle_loads'"):
+        add_effect(parent, "bridge_damping+axle_loads", tmp_path / "y.toml")

@@ -8,9 +8,9 @@ the product's (:func:`pipeline.diagnosis.loop.diagnose_until_done`) from the bas
 calibration is checked against the same model with one parameter held at its true value: a
 search that reaches its optimum is never worse.
 
-The default suite runs four cases (a minute or so each on 2 cores): three without the
+The default suite runs four cases here (a minute or so each on 2 cores): three without the
 time-stepping candidates, the drift record with them; ``-m slow`` runs every case with the full
-library.
+library; the pair round of ``three`` is in test_reference_pair.py.
 """
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ from pipeline.diagnosis.diagnose import (
     COMPLETE_RATIO,
     LINEAR_MARGIN,
     PRACTICAL_FLOORS,
+    effects_of,
     explained_floors,
 )
 from pipeline.physics.effects import get_effect
-from tests.diagnosis.reference import HELD_RTOL, held_at_truth, load_case, run_loop
+from tests.support.reference_cases import HELD_RTOL, held_at_truth, load_case, run_loop
 
 #: case -> the effect hidden in it
 SINGLE = {
@@ -47,6 +48,11 @@ NONE_SEEDS = [f"none_s{k:02d}" for k in range(20)]
 
 def verdicts(rounds) -> list[str]:
     return [r.diagnosis.verdict for r in rounds]
+
+
+def found(rounds) -> set[str]:
+    """Every effect the verdicts named (a pair verdict names two)."""
+    return {e for r in rounds for e in effects_of(r.diagnosis.verdict)}
 
 
 def assert_reaches_its_optimum(rc, rnd) -> None:
@@ -127,20 +133,17 @@ def test_support_gap_ends_unexplained_never_none(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="damping and bearings missing together: neither alone explains the record and a "
-    "load spread stands in (docs/diagnosis.md, known limitation)",
-)
 def test_three_hidden_found_in_turn(tmp_path):
+    """Axles first; then damping and bearings, which only together explain the record (a pair
+    verdict, docs/diagnosis.md); then ``none``."""
     rc = load_case("three")
     rounds = run_loop(rc, tmp_path, max_rounds=4)
     v = verdicts(rounds)
-    assert set(v[:3]) == {"axle_loads", "bridge_damping", "elastic_bearings"}, v
-    assert v[3] == "none", v
-    final = rounds[3].calibration
+    assert found(rounds) == {"axle_loads", "bridge_damping", "elastic_bearings"}, v
+    assert v[-1] == "none", v
+    final = rounds[-1].calibration
     assert final.error <= COMPLETE_RATIO * final.noise_floor
-    assert_reaches_its_optimum(rc, rounds[3])
+    assert_reaches_its_optimum(rc, rounds[-1])
 
 
 @pytest.mark.slow
@@ -148,6 +151,6 @@ def test_damping_and_speed_from_the_bare_base(tmp_path):
     rc = load_case("damping_speed")
     rounds = run_loop(rc, tmp_path, max_rounds=3)
     v = verdicts(rounds)
-    assert set(v[:2]) == {"bridge_damping", "speed_error"}, v
-    assert v[2] == "none", v
-    assert_reaches_its_optimum(rc, rounds[2])
+    assert found(rounds) == {"bridge_damping", "speed_error"}, v
+    assert v[-1] == "none", v
+    assert_reaches_its_optimum(rc, rounds[-1])

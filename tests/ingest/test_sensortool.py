@@ -85,6 +85,11 @@ def test_structural_errors_name_file_and_line(tmp_path):
     empty.write_text("")
     with pytest.raises(IngestError, match="empty"):
         read_sensortool(empty, LASERS)
+    renamed = tmp_path / "utc.csv"
+    text = path.read_text()
+    renamed.write_text(text.replace("Epoch time (ms)", "Epoch time (ms) UTC", 1))
+    with pytest.raises(IngestError, match=r"utc\.csv: the header row has no cell 'Epoch time"):
+        read_sensortool(renamed, LASERS)
 
 
 def test_a_window_outside_the_record_is_flagged(tiny_campaign):

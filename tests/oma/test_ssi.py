@@ -1,9 +1,11 @@
-"""SSI-COV on synthetic ambient records with known modes, and on the real Palisaden record."""
+"""SSI-COV with the automatic settings on synthetic ambient records with known modes, and on
+the real Palisaden record."""
 
 import numpy as np
 import pytest
 
-from pipeline.oma.estimator import SSICov, classify
+from pipeline.oma.estimator import SSICov
+from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError, mac
 from pipeline.synth.ambient import DECK_MODES as MODES
 from pipeline.synth.ambient import chain_records, two_rows
@@ -11,6 +13,8 @@ from pipeline.synth.ambient import chain_records, two_rows
 X, Y, CHAIN = two_rows()
 OFFSET = 0.0015
 DELAYS = np.where(CHAIN == 1, OFFSET, 0.0)
+#: pyOMA2's SSI-cov result on Palisaden (its "Example2 - Real dataset"; the data's README).
+PALISADEN_HZ = (1.88205, 2.42116, 2.68851)
 
 
 def synthetic(seed: int) -> np.ndarray:
@@ -34,17 +38,26 @@ def record():
     return synthetic(0)
 
 
-def test_identifies_close_bending_and_torsion_modes(record):
-    est = SSICov(i=15, max_order=30, decimate=2).fit(record, 200.0, delays_s=DELAYS)
-    modes = classify(est.modes_, Y)
-    assert len(modes) == 4
+def defaults(rec: np.ndarray):
+    """The identification as ``ballast oma`` runs it without options."""
+    return identify_modes(rec, 200.0, [str(k) for k in range(14)], Y, DELAYS).modes
+
+
+def check_modes(modes, seed) -> None:
+    """f within 0.2 %, zeta within 20 %, kinds and shapes right, the 8.61 / 9.0 Hz pair two
+    modes (the spec of issue 15)."""
+    assert len(modes) == 4, (seed, [m.f_Hz for m in modes])
     for true, m in zip(MODES, modes, strict=True):
-        assert m.f_Hz == pytest.approx(true.f_Hz, rel=1.5e-3)
-        assert m.zeta == pytest.approx(true.zeta, rel=0.25)
-        assert (m.kind, m.kind_order) == (true.kind, true.order)
-        assert mac(m.shape, true.shape(X, Y, 19.85)) > 0.98
-        assert m.f_std_Hz > 0 and m.zeta_std > 0
-        assert m.mpc > 0.95
+        assert m.f_Hz == pytest.approx(true.f_Hz, rel=2e-3), (seed, true)
+        assert m.zeta == pytest.approx(true.zeta, rel=0.2), (seed, true)
+        assert (m.kind, m.kind_order) == (true.kind, true.order), seed
+        assert mac(m.shape, true.shape(X, Y, 19.85)) > 0.98, seed
+        assert m.f_std_Hz > 0 and m.zeta_std > 0 and m.mpc > 0.95
+
+
+def test_identifies_close_bending_and_torsion_modes(record):
+    """One realisation with the automatic settings (the ten of the slow test below)."""
+    check_modes(defaults(record), 0)
 
 
 def test_bad_records_are_refused_with_the_reason(record):
@@ -64,22 +77,16 @@ def test_bad_records_are_refused_with_the_reason(record):
         SSICov(i=1).fit(record, 200.0)
 
 
+@pytest.mark.slow
 def test_ten_realisations_accuracy_and_predicted_scatter():
-    """f within 0.15 %, zeta within 15 %, MAC > 0.98 in every realisation (docs/oma.md: 0.13 % and
-    11 % measured over these ten); the predicted standard
-    deviations within a factor 2 of the scatter across realisations (whose own relative error
-    over 10 draws is about 1 / sqrt(18) = 24 %)."""
+    """Ten noise seeds with the automatic settings: every one within the spec of
+    :func:`check_modes`, and the predicted standard deviations within a factor 2 of the
+    scatter across realisations (whose own relative error over 10 draws is about
+    1 / sqrt(18) = 24 %)."""
     results = []
     for seed in range(10):
-        rec = synthetic(100 + seed)
-        est = SSICov(i=15, max_order=30, decimate=2).fit(rec, 200.0, delays_s=DELAYS)
-        modes = classify(est.modes_, Y)
-        assert len(modes) == 4, seed
-        for true, m in zip(MODES, modes, strict=True):
-            assert m.f_Hz == pytest.approx(true.f_Hz, rel=1.5e-3)
-            assert m.zeta == pytest.approx(true.zeta, rel=0.15)
-            assert (m.kind, m.kind_order) == (true.kind, true.order)
-            assert mac(m.shape, true.shape(X, Y, 19.85)) > 0.98
+        modes = defaults(synthetic(100 + seed))
+        check_modes(modes, seed)
         results.append([(m.f_Hz, m.f_std_Hz, m.zeta, m.zeta_std) for m in modes])
     a = np.array(results)
     for k in range(4):
@@ -89,11 +96,13 @@ def test_ten_realisations_accuracy_and_predicted_scatter():
 
 
 def test_palisaden_published_modes(shared_data):
-    """A real record (pyOMA2's example): 1.882, 2.421, 2.689 Hz, selected automatically."""
+    """A real record (pyOMA2's example) with the automatic settings: the published 1.882,
+    2.421, 2.689 Hz within 0.2 %, damping about 1.5 %, nothing else below 2.689 Hz."""
     d = np.load(shared_data / "palisaden" / "Palisaden_dataset.npy").T
-    est = SSICov(i=30, max_order=30, decimate=5, band_Hz=(0.1, 8.0)).fit(d, 100.0)
-    f = np.array([m.f_Hz for m in est.modes_])
-    for published in (1.882, 2.421, 2.689):
-        assert np.min(np.abs(f / published - 1)) < 5e-3
-    first = est.modes_[0]
-    assert first.f_Hz == pytest.approx(1.882, rel=5e-3) and 0.01 < first.zeta < 0.02
+    r = identify_modes(d, 100.0, [str(k) for k in range(6)], np.zeros(6))
+    f = np.array([m.f_Hz for m in r.modes])
+    for published in PALISADEN_HZ:
+        assert np.min(np.abs(f / published - 1)) < 2e-3, (published, f)
+    assert np.sum(f < PALISADEN_HZ[-1] * 1.002) == len(PALISADEN_HZ), f
+    for m in r.modes[:3]:
+        assert 0.01 < m.zeta < 0.02

@@ -47,7 +47,7 @@ def _reference(model: Model, values: dict, t_s: np.ndarray) -> np.ndarray:
     at every stage time: nothing is sampled."""
     system = model.system(values)
     lc = model.load_case(values)
-    forces, v = lc.forces(), lc.speed_m_s
+    forces, v = lc.forces, lc.speed_m_s
     dofs = system.load_dofs
     inner = dofs >= 0
     x_inner, h = model.grid.x_nodes[inner], model.grid.h

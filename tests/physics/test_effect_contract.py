@@ -24,7 +24,9 @@ def test_the_contract_catches_a_broken_effect():
         params = (Param("factor", "1", 1.5, (1.0, 2.0), 1.0, "does nothing"),)
 
         def loads(self, case, p):
-            return case.with_(scale=case.scale * 1.01)  # not neutral, and ignores its parameter
+            return case.with_(
+                forces=case.forces.scaled(1.01)
+            )  # not neutral, and ignores its parameter
 
     problems = check_effect(Lazy, paper.paper_case())
     assert any("not a no-op" in x for x in problems)

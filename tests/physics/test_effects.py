@@ -105,7 +105,7 @@ def test_elastic_bearings_add_half_the_load_times_the_compliance():
     t = np.array([40.0 / paper.SPEED_M_S])  # the front 40 m past the left support
     rigid = paper_model().simulate_static(t)
     soft = paper_model([("elastic_bearings", {"compliance_m_N": c})]).simulate_static(t)
-    f = paper_model().load_case().forces()
+    f = paper_model().load_case().forces
     pos = paper.SPEED_M_S * t[0] - f.offsets_m
     h = paper_model().grid.h
     assert not np.any((pos > -h) & (pos < 0) | (pos > paper.SPAN_M) & (pos < paper.SPAN_M + h))

@@ -6,8 +6,8 @@ import os
 
 import pytest
 
-from tests.ballast_cli import run_ballast
-from tests.effect_plugin import NAME, install_plugin
+from tests.support.cli import run_ballast
+from tests.support.effect_plugin import NAME, install_plugin
 
 
 @pytest.fixture(scope="module")

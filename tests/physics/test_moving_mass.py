@@ -24,7 +24,7 @@ def run(m, v, lc, riders, dt, t_end=4.0):
     # Newmark at the step given (the path divides a record's step to MAX_STEP_S by default)
     return t, simulate_time_varying(
         m.system(v),
-        lc.forces(),
+        lc.forces,
         lc.speed_m_s,
         t,
         riders,

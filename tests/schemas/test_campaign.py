@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from schemas.campaign import ManifestError, load_manifest, parse_manifest
-from tests.campaign_fixtures import MANIFEST
+from tests.support.campaigns import MANIFEST
 
 
 def test_the_tiny_manifest_is_valid(tiny_campaign):

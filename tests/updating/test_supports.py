@@ -1,6 +1,6 @@
 """``update-beam`` with supports that are not pinned: the modes of a beam on elastic bearings
 (or with rotational restraint) from an independent Hermite finite-element eigen-analysis
-(tests/updating/elastic_beam.py), the ambient record in miniSEED through ingest and SSI-COV."""
+(tests/support/elastic_beam.py), the ambient record in miniSEED through ingest and SSI-COV."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from stages.beam import update_beam as beam_stage
 from storage.delta import Store
 from storage.raw import campaign_manifest, write_campaign
 from storage.results import identified_bending, oma_input, write_modes
-from tests.ballast_cli import run_ballast
-from tests.updating.elastic_beam import EI, MASS, SPAN, hermite_modes, write_ambient_campaign
+from tests.support.cli import run_ballast
+from tests.support.elastic_beam import EI, MASS, SPAN, hermite_modes, write_ambient_campaign
 
 X = np.array([SPAN * k / 6 for k in range(7)])
 

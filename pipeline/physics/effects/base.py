@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
 
 from pipeline.physics.assembly import StructureSpec, System
+from pipeline.physics.moving_mass import Riders
 from pipeline.physics.trains import Forces, Train
 
 CATEGORIES = ("structure", "load", "measurement")
@@ -115,7 +116,11 @@ class Param:
 
 @dataclass(frozen=True)
 class LoadCase:
-    """How the train loads the track: which forces, how heavy, how fast.
+    """How the train loads the track: the moving forces, how fast, how they reach the deck and
+    what moves with them.  Effects change it through their ``loads`` hook, in the model's order
+    (pipeline/physics/effects/library.py); the solvers read only these fields, so an effect with
+    a new kind of load (an extra moving force, a load pattern of its own) changes ``forces`` in
+    its own module.
 
     Parameters
     ----------
@@ -123,36 +128,26 @@ class LoadCase:
         The train from the manifest.
     speed_m_s : float
         Speed (m/s).
-    axles : bool
-        True for the real axles, False for the paper's lumped junction forces.
-    scale : float
-        Factor on every load.
+    forces : Forces
+        The moving forces: offsets behind the train's front (m) and magnitudes (N); the paper's
+        lumped junction forces to begin with (:meth:`of`).
     spread_m : float
         Width over which each force is spread along the deck (m).
-    mass_fraction, sprung_fraction, body_freq_Hz, body_zeta : float
-        What moves with the loads (:class:`pipeline.physics.moving_mass.Riders`).
+    riders : Riders
+        What moves with the forces (:class:`pipeline.physics.moving_mass.Riders`); none by
+        default.
     """
 
     train: Train
     speed_m_s: float
-    axles: bool = False
-    scale: float = 1.0
+    forces: Forces
     spread_m: float = 0.0
-    mass_fraction: float = 0.0
-    sprung_fraction: float = 0.0
-    body_freq_Hz: float = 1.5
-    body_zeta: float = 0.2
+    riders: Riders = field(default_factory=Riders)
 
-    def riders(self):
-        """The masses and bodies moving with the loads."""
-        from pipeline.physics.moving_mass import Riders
-
-        return Riders(self.mass_fraction, self.sprung_fraction, self.body_freq_Hz, self.body_zeta)
-
-    def forces(self) -> Forces:
-        """The moving forces of this case."""
-        f = self.train.axles() if self.axles else self.train.lumped()
-        return Forces(f.offsets_m, f.loads_N * self.scale)
+    @classmethod
+    def of(cls, train: Train, speed_m_s: float) -> LoadCase:
+        """The base model's load case: the train's lumped junction forces at ``speed_m_s``."""
+        return cls(train, speed_m_s, train.lumped())
 
     def with_(self, **changes: object) -> LoadCase:
         """A copy with the given fields changed."""

@@ -6,6 +6,7 @@
    time-varying, whose path does not assemble one).
 4. Each parameter moves the response: from the default to a point inside the bounds the record
    changes by more than round-off.
+5. The response is finite (no NaN or inf) at its defaults and inside its bounds.
 """
 
 from __future__ import annotations
@@ -33,6 +34,9 @@ def check_effect(cls: type[Effect], case: BridgeCase, *, dx_m: float = 0.5) -> l
     model = Model(case, [cls], dx_m=dx_m)
     w0 = _record(base, {}, t)
     peak = float(np.abs(w0).max())
+    w_default = _record(model, {}, t)
+    if not np.isfinite(w_default).all():
+        return [f"{cls.name}: the response with it at its defaults is not finite (NaN or inf)"]
     for p in cls.params:
         lo, hi = p.bounds
         if not lo <= p.default <= hi:
@@ -43,7 +47,7 @@ def check_effect(cls: type[Effect], case: BridgeCase, *, dx_m: float = 0.5) -> l
     if cls.params:
         w_neutral = _record(model, neutral, t)
         gap = float(np.abs(w_neutral - w0).max())
-        if gap > 1e-6 * peak:
+        if not gap <= 1e-6 * peak:  # NaN is not a no-op
             problems.append(
                 f"{cls.name}: not a no-op at its neutral values {neutral}: the record moves by "
                 f"{gap / peak:.2g} of its peak"
@@ -54,13 +58,14 @@ def check_effect(cls: type[Effect], case: BridgeCase, *, dx_m: float = 0.5) -> l
             a = getattr(system, name)
             if np.abs(a - a.T).max() > 1e-12 * max(np.abs(a).max(), 1e-300):
                 problems.append(f"{cls.name}: the assembled {name} matrix is not symmetric")
-    w_default = _record(model, {}, t)
     for p in cls.params:
         key = f"{cls.name}.{p.name}"
         lo, hi = p.bounds
         far = hi if (hi - p.default) >= (p.default - lo) else lo
         moved = _record(model, {key: 0.5 * (p.default + far)}, t)
-        if float(np.abs(moved - w_default).max()) <= ROUND_OFF * peak:
+        if not np.isfinite(moved).all():
+            problems.append(f"{key}: at {0.5 * (p.default + far)} the response is not finite")
+        elif float(np.abs(moved - w_default).max()) <= ROUND_OFF * peak:
             problems.append(f"{key}: moving it from {p.default} towards {far} changes nothing")
     if not cls.params and float(np.abs(w_default - w0).max()) <= ROUND_OFF * peak:
         problems.append(f"{cls.name}: adding it changes nothing")

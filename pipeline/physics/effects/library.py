@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -140,7 +140,9 @@ class AxleLoads(Effect):
     )
 
     def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
-        return case.with_(axles=True)
+        # the axles carry what the case's forces carry in total (a load scale before is kept)
+        axles = case.train.axles()
+        return case.with_(forces=axles.scaled(case.forces.total_N / axles.total_N))
 
 
 @builtin
@@ -172,7 +174,7 @@ class LoadScale(Effect):
     signature = "scales the whole response; the shape is unchanged (every window and band)"
 
     def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
-        return case.with_(scale=case.scale * p["scale"])
+        return case.with_(forces=case.forces.scaled(p["scale"]))
 
 
 @builtin
@@ -249,7 +251,7 @@ class TrainMass(Effect):
     time_varying = True
 
     def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
-        return case.with_(mass_fraction=p["mass_fraction"])
+        return case.with_(riders=replace(case.riders, mass_fraction=p["mass_fraction"]))
 
 
 @builtin
@@ -280,8 +282,10 @@ class VehicleSuspension(Effect):
     time_varying = True
 
     def loads(self, case: LoadCase, p: Mapping[str, float]) -> LoadCase:
-        return case.with_(
+        riders = replace(
+            case.riders,
             sprung_fraction=p["sprung_fraction"],
             body_freq_Hz=p["body_freq_Hz"],
             body_zeta=p["body_zeta"],
         )
+        return case.with_(riders=riders)

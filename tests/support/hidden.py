@@ -9,7 +9,7 @@ from pipeline.calibration.fit import Calibration, calibrate
 from pipeline.diagnosis import Diagnosis, diagnose
 from pipeline.physics.model import Model
 from pipeline.synth.campaign import PassageSpec
-from tests.calibration.synthetic import fit_model, noisy_record, truth_passage
+from tests.support.synthetic import fit_model, noisy_record, truth_passage
 
 
 @dataclass

@@ -90,6 +90,7 @@ def run_loop(
         child_path=child_path,
         identify=False,
         time_varying=time_varying,
+        max_rounds=max_rounds,
     )
 
 
