@@ -303,6 +303,58 @@ def _pairs(model: Model, pool: list[Candidate]) -> list[tuple[str, str]]:
     return out
 
 
+def _pair_start(child: Model, singles: list[Candidate], values) -> dict[str, float]:
+    """A pair's local start: the parent's optimum with each member at its own single refit's
+    values (neutral where it was not refitted)."""
+    start = dict(values)
+    for c in singles:
+        start = nested_start(child, c.effect, start)
+        start.update({f"{c.effect}.{k}": v for k, v in c.params.items()})
+    return start
+
+
+def _refit_pairs(
+    model: Model,
+    record: PassageRecord,
+    values: dict[str, float],
+    candidates: list[Candidate],
+    judge: _Judge,
+    seed: int,
+) -> list[Candidate]:
+    """Refit the pool's pairs: locally from the members' single refits first (cheap, and
+    enough where each member alone found its own value), then globally, each pair, when no
+    local one has brought the record within COMPLETE_RATIO."""
+    by_name = {c.effect: c for c in candidates}
+    pairs = []
+    for a, b in _pairs(model, pair_pool(candidates)):
+        cand = Candidate(
+            effect=f"{a}+{b}",
+            score=float("nan"),
+            p_value=float("nan"),
+            dof=sum(len(get_effect(e).params) for e in (a, b)),
+            expected_error=float("nan"),
+        )
+        child = with_effects(model, (a, b))
+        start = _pair_start(child, [by_name[a], by_name[b]], values)
+        local = calibrate(
+            child,
+            record,
+            method="local",
+            identify=False,
+            start_values=start,
+            seed=seed,
+            exact_polish=False,
+        )
+        judge.pair(cand, local)
+        pairs.append(cand)
+    if not judge.complete:
+        for cand in pairs:
+            wide = global_refit(model, effects_of(cand.effect), record, values, seed)
+            if wide.error < cand.refit_error:
+                judge.pair(cand, wide)
+    return pairs
+
+
 def _reason(judge: _Judge, windows, bands) -> tuple[str, str]:
     """The verdict and the sentence that says why."""
     cal = judge.calibration
@@ -360,9 +412,11 @@ def _refit_candidates(
         judge(cand, _refit(model, cand.effect, record, values, seed))
     if far and not judge.complete:
         # a local refit can stop in another basin of a multimodal parameter (the speed), and
-        # a pair is searched only once the singles have had their global refit
+        # a pair is searched only once the singles have had their global refit; the best
+        # few are refitted globally too when none is significant (EI's basins)
         profiled = [c for c in chosen if _profiled(c.effect)]
-        retry = profiled + [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
+        others = [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
+        retry = profiled + (others if judge.best is None else [])
         for cand in retry:
             wide = global_refit(model, cand.effect, record, values, seed)
             if wide.error < cand.refit_error:
@@ -375,16 +429,7 @@ def _refit_candidates(
     pairs: list[Candidate] = []
     if far and not judge.complete:
         judge.single = judge.best
-        for a, b in _pairs(model, pair_pool(candidates)):
-            cand = Candidate(
-                effect=f"{a}+{b}",
-                score=float("nan"),
-                p_value=float("nan"),
-                dof=sum(len(get_effect(e).params) for e in (a, b)),
-                expected_error=float("nan"),
-            )
-            judge.pair(cand, global_refit(model, (a, b), record, values, seed))
-            pairs.append(cand)
+        pairs = _refit_pairs(model, record, values, candidates, judge, seed)
     return pairs
 
 

@@ -13,6 +13,8 @@ import time
 import urllib.request
 from pathlib import Path
 
+from tests.support.prefect_runs import api_call
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -109,14 +111,7 @@ class Server:
         raise RuntimeError("prefect server did not become healthy in 120 s")
 
     def api(self, method: str, path: str, body: dict | None = None):
-        req = urllib.request.Request(
-            f"{self.api_url}{path}",
-            method=method,
-            data=None if body is None else json.dumps(body).encode(),
-            headers={"Content-Type": "application/json"},
-        )
-        with urllib.request.urlopen(req, timeout=30) as r:
-            return json.loads(r.read() or b"null")
+        return api_call(self.api_url, method, path, body)
 
     def flow_run(self, run_id: str) -> dict:
         return self.api("GET", f"/flow_runs/{run_id}")

@@ -32,17 +32,8 @@ from tests.e2e.prefect_server import (
     start_serve,
     stop,
 )
+from tests.support.prefect_runs import DEPLOYMENT, FAST, TABLES
 
-DEPLOYMENT = "process-campaign/ballast"
-FAST = {
-    "identify": False,
-    "richardson": False,
-    "n_refit": 1,
-    "beam_modes": [1],
-    "de_maxiter": 10,
-    "de_popsize": 4,
-}
-TABLES = ("modes", "beam_updates", "calibrations", "diagnoses", "ledger")
 PER_PASSAGE = ("calibrations", "diagnoses", "ledger")
 
 

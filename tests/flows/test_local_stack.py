@@ -22,7 +22,6 @@ import signal
 import subprocess
 import sys
 import time
-import urllib.request
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -33,19 +32,9 @@ from flows import local_stack
 from pipeline.synth.campaign import PassageSpec, SynthSpec, write_synthetic_campaign
 from schemas.tables import KEYS, RESULTS
 from storage.delta import Store, storage_options_from_env
+from tests.support.prefect_runs import DEPLOYMENT, FAST, TABLES, api_call
 
 REPO = Path(__file__).resolve().parents[2]
-DEPLOYMENT = "process-campaign/ballast"
-#: the cheap calibration the end-to-end tests use (tests/e2e/test_prefect_e2e.py)
-FAST = {
-    "identify": False,
-    "richardson": False,
-    "n_refit": 1,
-    "beam_modes": [1],
-    "de_maxiter": 10,
-    "de_popsize": 4,
-}
-TABLES = ("modes", "beam_updates", "calibrations", "diagnoses", "ledger")
 #: campaign id: seed of its synthetic data. span-a2 and span-b2 carry span-a's and span-b's
 #: data under new ids (no cache hit, the same work): the batch timed with one Dask worker
 #: is the batch timed with two (a calibration's cost depends on its data)
@@ -106,14 +95,7 @@ class Stack:
         return Store(f"s3://{local_stack.BUCKET}/{prefix}", storage_options=opts)
 
     def api(self, method: str, path: str, body: dict | None = None):
-        req = urllib.request.Request(
-            f"{self.api_url}{path}",
-            method=method,
-            data=None if body is None else json.dumps(body).encode(),
-            headers={"Content-Type": "application/json"},
-        )
-        with urllib.request.urlopen(req, timeout=30) as r:
-            return json.loads(r.read() or b"null")
+        return api_call(self.api_url, method, path, body)
 
     def run_campaigns(self, folders: list[Path], **params) -> list[str]:
         """``prefect deployment run 'process-campaign/ballast'`` for each folder, at once."""
