@@ -62,6 +62,11 @@ class SensitivityResult:
         }
 
 
+def varied_keys(job: PassageJob) -> list[str]:
+    """The parameters the study varies: every fitted one but the record's entry and offset."""
+    return [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
+
+
 def sensitivity(
     job: PassageJob,
     settings: SensitivitySettings,
@@ -81,7 +86,7 @@ def sensitivity(
     fixed = dict(values or {})
     if values is None:
         fixed["base.t_entry_s"] = job.record.entry_guess_s() - ENTRY_LEAD_S
-    keys = [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
+    keys = varied_keys(job)
     if not keys:
         raise StageInputError(
             f"{job.version.spec.path}: no fitted parameter other than the entry time and offset"
@@ -121,5 +126,4 @@ def sensitivity(
 
 def sobol_runs(job: PassageJob, settings: SensitivitySettings) -> int:
     """The model runs the study will take (for a progress bar)."""
-    keys = [p.key for p in job.model.parameters if p.fit and p.key not in RECORD_KEYS]
-    return settings.n * (2 * len(keys) + 2)
+    return settings.n * (2 * len(varied_keys(job)) + 2)

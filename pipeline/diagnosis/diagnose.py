@@ -260,18 +260,23 @@ def _own(values: dict[str, float], verdict: str) -> dict[str, float]:
     return mine
 
 
-def _refit(model: Model, effect: str, record, values, seed: int) -> Calibration:
-    """The local refit with ``effect`` added, from the parent's optimum."""
-    child = model.with_effect(effect)
+def _local(child: Model, record: PassageRecord, start, seed: int) -> Calibration:
+    """A diagnosis refit: a local search from ``start`` on the truncated solver."""
     return calibrate(
         child,
         record,
         method="local",
         identify=False,
-        start_values=nested_start(child, effect, values),
+        start_values=start,
         seed=seed,
         exact_polish=False,
     )
+
+
+def _refit(model: Model, effect: str, record, values, seed: int) -> Calibration:
+    """The local refit with ``effect`` added, from the parent's optimum."""
+    child = model.with_effect(effect)
+    return _local(child, record, nested_start(child, effect, values), seed)
 
 
 def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
@@ -336,16 +341,7 @@ def _refit_pairs(
         )
         child = with_effects(model, (a, b))
         start = _pair_start(child, [by_name[a], by_name[b]], values)
-        local = calibrate(
-            child,
-            record,
-            method="local",
-            identify=False,
-            start_values=start,
-            seed=seed,
-            exact_polish=False,
-        )
-        judge.pair(cand, local)
+        judge.pair(cand, _local(child, record, start, seed))
         pairs.append(cand)
     if not judge.complete:
         for cand in pairs:
