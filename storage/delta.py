@@ -289,11 +289,13 @@ class Store:
                 time.sleep(random.uniform(0.01, 0.05) * 2 ** min(attempt, 5))
         raise AssertionError("unreachable")
 
-    def replace_campaign(self, table: str, campaign: str, data: pa.Table) -> bool:
-        """Replace one campaign's partition of a sample table in one commit.
+    def stage_campaign(self, table: str, campaign: str, data: pa.Table) -> bool:
+        """Add one ingest's rows to a campaign's partition of a sample table, in one commit.
 
-        Returns False (and commits nothing) when the partition already holds exactly these
-        inputs (same ``input_hash``).
+        The partition keeps the rows of earlier ingests (other ``input_hash`` values) until
+        :meth:`prune_campaign`, so readers of the latest committed ingest never see a partition
+        that a crash has half replaced. Returns False (nothing committed) when the partition
+        already holds these inputs: a commit is whole, so a hash present is a hash complete.
         """
         data = data.cast(TABLES[table])
         new_hash = set(pc.unique(data["input_hash"]).to_pylist())
@@ -303,14 +305,13 @@ class Store:
             have = self.dataset(table).to_table(
                 columns=["input_hash"], filter=pc.field("campaign") == campaign
             )
-            if have.num_rows and set(pc.unique(have["input_hash"]).to_pylist()) == new_hash:
+            if new_hash <= set(pc.unique(have["input_hash"]).to_pylist()):
                 return False
             write_deltalake(
                 self.uri(table),
                 data,
-                mode="overwrite",
+                mode="append",
                 partition_by=["campaign"],
-                predicate=f"campaign = '{campaign}'",
                 storage_options=self.storage_options,
                 commit_properties=self.commit_properties(campaign),
             )
@@ -318,22 +319,23 @@ class Store:
 
         return self._retry(attempt)
 
-    def delete_campaign(self, table: str, campaign: str) -> bool:
-        """Remove a campaign's rows in one commit; False (nothing committed) if it had none."""
+    def prune_campaign(self, table: str, campaign: str, keep: str | None) -> bool:
+        """Remove a campaign's rows of every ``input_hash`` but ``keep`` (None: all), in one
+        commit; False (nothing committed) when there are none."""
 
         def attempt() -> bool:
             dt = self.table(table)
-            if (
-                dt is None
-                or not self.dataset(table)
-                .to_table(columns=["campaign"], filter=pc.field("campaign") == campaign)
-                .num_rows
-            ):
+            if dt is None:
                 return False
-            dt.delete(
-                predicate=f"campaign = '{campaign}'",
-                commit_properties=self.commit_properties(campaign),
-            )
+            where = pc.field("campaign") == campaign
+            if keep is not None:
+                where = where & (pc.field("input_hash") != keep)
+            if not self.dataset(table).to_table(columns=["campaign"], filter=where).num_rows:
+                return False
+            predicate = f"campaign = '{campaign}'"
+            if keep is not None:
+                predicate += f" AND input_hash != '{keep}'"
+            dt.delete(predicate=predicate, commit_properties=self.commit_properties(campaign))
             return True
 
         return self._retry(attempt)
@@ -349,7 +351,7 @@ class Store:
         keys = KEYS[table]
         campaigns = set(rows["campaign"].to_pylist()) if "campaign" in schema.names else set()
         campaign = next(iter(campaigns)) if len(campaigns) == 1 else None
-        content = [n for n in schema.names if n not in ("run_id", "created_at")]
+        content = [n for n in schema.names if n in keys or n not in ("run_id", "created_at")]
         predicate = " AND ".join(
             f"(t.`{k}` = s.`{k}` OR (t.`{k}` IS NULL AND s.`{k}` IS NULL))" for k in keys
         )

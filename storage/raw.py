@@ -66,27 +66,24 @@ class IngestOutcome:
 
 
 def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) -> IngestOutcome:
-    """Write a read campaign: ``accel`` and ``laser`` partitions, ``qa`` rows, a ``runs`` row.
+    """Write a read campaign: ``accel`` and ``laser`` rows, ``qa`` rows, a ``runs`` row.
 
-    Idempotent: the same inputs again commit nothing.  Changed inputs replace the campaign's
-    partitions in a new table version (the old one stays readable).
+    The samples are staged beside the previous ingest's, the ``runs`` row commits the ingest,
+    and only then are the previous samples pruned: a crash at any point leaves the latest
+    committed ingest whole (readers select its ``input_hash``), and a re-run completes.
+    Idempotent: the same inputs again commit nothing. Old table versions stay readable.
     """
     run_id = run_id or uuid.uuid4().hex[:12]
     now = datetime.now(UTC)
     outcome = IngestOutcome(run_id)
-    runs = store.read("runs")
-    mine = [r for r in runs.to_pylist() if r["campaign"] == campaign.id and r["stage"] == "ingest"]
-    if mine:
-        last = max(mine, key=lambda r: r["created_at"])
+    mine = _ingest_runs(store, campaign.id)
+    last = max(mine, key=lambda r: r["created_at"]) if mine else None
+    if last is not None:
         outcome.previous_files = {f["path"]: f["sha256"] for f in json.loads(last["files"])}
-    for kind in ("accel", "laser"):
-        table = samples_table(campaign, kind)
-        if table.num_columns:
-            outcome.written[kind] = (
-                table.num_rows if store.replace_campaign(kind, campaign.id, table) else 0
-            )
-        elif store.delete_campaign(kind, campaign.id):  # the campaign no longer has such data
-            outcome.written[kind] = 0
+    tables = {kind: samples_table(campaign, kind) for kind in ("accel", "laser")}
+    for kind, table in tables.items():
+        if table.num_columns and store.stage_campaign(kind, campaign.id, table):
+            outcome.written[kind] = table.num_rows
     qa = [f.as_dict() for f in campaign.findings]
     qa_rows = {
         **_provenance(len(qa), run_id, campaign, now),
@@ -96,35 +93,57 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
         },
     }
     outcome.written["qa"] = store.merge("qa", pa.table(qa_rows, schema=RESULTS["qa"]))
+    outcome.written["runs"] = 0
+    if last is None or last["input_hash"] != campaign.input_hash:
+        row = _run_row(campaign, run_id, now)
+        outcome.written["runs"] = store.merge("runs", pa.table(row, schema=RESULTS["runs"]))
+    for kind, table in tables.items():
+        keep = campaign.input_hash if table.num_columns else None
+        if store.prune_campaign(kind, campaign.id, keep):
+            outcome.written.setdefault(kind, 0)
+    return outcome
+
+
+def _run_row(campaign: Campaign, run_id: str, now: datetime) -> dict:
     files = json.dumps([vars(f) for f in campaign.files])
-    run_row = {
+    parameters = {
+        "folder": str(campaign.folder),
+        "manifest": campaign.manifest.model_dump(mode="json"),
+    }
+    return {
         **_provenance(1, run_id, campaign, now),
         "stage": ["ingest"],
         "status": ["completed"],
         "files": [files],
-        "parameters": [
-            json.dumps(
-                {
-                    "folder": str(campaign.folder),
-                    "manifest": campaign.manifest.model_dump(mode="json"),
-                }
-            )
-        ],
+        "parameters": [json.dumps(parameters)],
     }
-    if not any(r["input_hash"] == campaign.input_hash for r in mine):
-        outcome.written["runs"] = store.merge("runs", pa.table(run_row, schema=RESULTS["runs"]))
-    else:
-        outcome.written["runs"] = 0
-    return outcome
+
+
+def _ingest_runs(store: Store, campaign: str) -> list[dict]:
+    return [
+        r
+        for r in store.read("runs").to_pylist()
+        if r["campaign"] == campaign and r["stage"] == "ingest"
+    ]
+
+
+def _latest_samples(store: Store, kind: str, campaign: str, *more) -> pa.Table:
+    """A campaign's samples of its latest committed ingest (``more``: further filters)."""
+    import pyarrow.compute as pc
+
+    where = (pc.field("campaign") == campaign) & (
+        pc.field("input_hash") == latest_ingest(store, campaign)["input_hash"]
+    )
+    for f in more:
+        where = where & f
+    return store.read(kind, filters=where)
 
 
 def read_stream(store: Store, kind: str, campaign: str, sensor_id: str) -> dict[str, np.ndarray]:
     """A stream back as arrays (``t_ns``, ``raw``, ``value``, ``status``), in time order."""
     import pyarrow.compute as pc
 
-    t = store.read(
-        kind, filters=(pc.field("campaign") == campaign) & (pc.field("sensor_id") == sensor_id)
-    )
+    t = _latest_samples(store, kind, campaign, pc.field("sensor_id") == sensor_id)
     if t.num_rows == 0:
         raise KeyError(f"no {kind} samples for sensor {sensor_id!r} of campaign {campaign!r}")
     t = t.sort_by("t_ns")
@@ -140,11 +159,7 @@ class NotInStore(KeyError):
 
 def latest_ingest(store: Store, campaign: str) -> dict:
     """The campaign's most recent ingest run row."""
-    rows = [
-        r
-        for r in store.read("runs").to_pylist()
-        if r["campaign"] == campaign and r["stage"] == "ingest"
-    ]
+    rows = _ingest_runs(store, campaign)
     if not rows:
         known = sorted({r["campaign"] for r in store.read("runs").to_pylist()})
         raise NotInStore(
@@ -172,9 +187,7 @@ def accel_records(
     samples are dropped from the early ones; ``delays_s`` is what is left (the sub-sample chain
     offset, never snapped).
     """
-    import pyarrow.compute as pc
-
-    t = store.read("accel", filters=pc.field("campaign") == campaign)
+    t = _latest_samples(store, "accel", campaign)
     if t.num_rows == 0:
         raise NotInStore(f"campaign {campaign!r} has no accelerometer samples in {store.root}")
     t = t.sort_by([("sensor_id", "ascending"), ("t_ns", "ascending")])

@@ -3,7 +3,6 @@ naming the file or key, never a traceback, every table at its previous version; 
 error is exit 1 with a one-line message and the traceback in a log file."""
 
 import errno
-import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -13,6 +12,8 @@ import pytest
 
 from ballast.cli import main
 from storage.delta import Store
+from tests.conftest import SHARED_DATA
+from tests.support.bad_campaigns import SAMPLE, TINY, corpus
 
 TABLES = ("accel", "laser", "qa", "runs")
 
@@ -266,114 +267,9 @@ def test_a_plugin_beside_the_model_file_runs(tmp_path, capsys):
     assert (tmp_path / "sub" / "ok.ran").exists()
 
 
-# --- a corpus of bad campaigns made from the tiny one: each refused, the store untouched ---
+# --- a corpus of bad campaigns (tests/support/bad_campaigns.py): each refused, the store untouched
 
-
-def sub(old, new, rel="campaign.toml"):
-    def f(folder: Path) -> None:
-        p = folder / rel
-        text = p.read_text()
-        assert old in text, (old, rel)
-        p.write_text(text.replace(old, new, 1))
-
-    return f
-
-
-def write(rel, data: bytes):
-    def f(folder: Path) -> None:
-        (folder / rel).write_bytes(data)
-
-    return f
-
-
-def csv_line(k, fn):
-    def f(folder: Path) -> None:
-        p = folder / "laser" / "p2.csv"
-        lines = p.read_text().splitlines()
-        at = next(i for i, ln in enumerate(lines) if "Epoch time" in ln)
-        lines[at + k] = fn(lines[at + k])
-        p.write_text("\n".join(lines) + "\n")
-
-    return f
-
-
-def link_out(rel):
-    def f(folder: Path) -> None:
-        p = folder / rel
-        outside = folder.parent / ("outside-" + p.name)
-        outside.write_bytes(p.read_bytes())
-        p.unlink()
-        p.symlink_to(outside)
-
-    return f
-
-
-def sidecar(key, value):
-    def f(folder: Path) -> None:
-        p = folder / "laser" / "p1.cbox.json"
-        d = json.loads(p.read_text())
-        d[key] = value
-        p.write_text(json.dumps(d))
-
-    return f
-
-
-CORPUS = {  # case: (how the campaign is broken, what the message must name)
-    "toml_syntax": (sub("[bridge]", "[bridge"), "campaign.toml"),
-    "no_campaign_id": (sub('id = "tiny"\n', ""), "campaign.id"),
-    "bad_campaign_id": (sub('id = "tiny"', 'id = "ti ny/.."'), "campaign.id"),
-    "unknown_top_key": (sub("[bridge]", "colour = 1\n[bridge]"), "colour"),
-    "bad_timezone": (
-        sub('timezone = "Europe/Rome"', 'timezone = "Mars/Olympus"'),
-        "campaign.timezone",
-    ),
-    "missing_laser_file": (sub('"laser/p2.csv"', '"laser/p3.csv"'), "passages[1].laser_files[0]"),
-    "absolute_laser_path": (sub('"laser/p2.csv"', '"/etc/hostname"'), "passages[1].laser_files[0]"),
-    "laser_link_out": (link_out("laser/p2.csv"), "passages[1].laser_files[0]"),
-    "speed_negative": (sub("speed_kmh = 100.0", "speed_kmh = -100.0"), "passages[0].speed_kmh"),
-    "speed_nan": (sub("speed_kmh = 100.0", "speed_kmh = nan"), "passages[0].speed_kmh"),
-    "speed_1e308": (sub("speed_kmh = 100.0", "speed_kmh = 1e308"), "passages[0].speed_kmh"),
-    "speed_string": (sub("speed_kmh = 100.0", 'speed_kmh = "fast"'), "passages[0].speed_kmh"),
-    "train_undefined": (sub('train = "t"', 'train = "u"'), "passages[0].train"),
-    "laser_file_twice": (sub('"laser/p2.csv"]', '"laser/p1.cbox.bin"]'), "laser/p1.cbox.bin"),
-    "laser_channel_twice": (sub("channel = 2", "channel = 1"), "lasers[0].channel"),
-    "laser_range": (sub("range_mm = 50", "range_mm = 33"), "lasers[0].range_mm"),
-    "accel_off_span": (
-        sub("x_m = 10.0\ny_m = -2.0", "x_m = 99.0\ny_m = -2.0"),
-        "accelerometers[0].x_m",
-    ),
-    "sensitivity_zero": (
-        sub("sensitivity_counts_per_ms2 = 4.0e5", "sensitivity_counts_per_ms2 = 0"),
-        "accelerometers[0].sensitivity_counts_per_ms2",
-    ),
-    "axle_count": (
-        sub("axle_loads_kN = [100, 100]", "axle_loads_kN = [100]"),
-        "trains.t.vehicles[0].axle_loads_kN",
-    ),
-    "window_only_start": (
-        sub(
-            'train = "t"',
-            'train = "t"\nstart = 2021-05-12T11:31:05Z',
-        ),
-        "passages[0]",
-    ),
-    "csv_no_epoch": (csv_line(0, lambda s: s.replace("Epoch", "Epok")), "laser/p2.csv"),
-    "csv_cells": (csv_line(5, lambda s: s + ";1,0"), "laser/p2.csv: line"),
-    "csv_epoch_text": (csv_line(9, lambda s: s.replace(";", ";x", 1)), "laser/p2.csv: line"),
-    "csv_not_utf8": (
-        write("laser/p2.csv", b"Epoch time (ms);Distance1 (mm)\n\xff\xfe1;2\n"),
-        "laser/p2.csv: not UTF-8",
-    ),
-    "csv_missing_column": (csv_line(0, lambda s: s.rsplit(";", 1)[0]), "laser/p2.csv"),
-    "csv_empty": (write("laser/p2.csv", b""), "laser/p2.csv: the file is empty"),
-    "cbox_empty": (write("laser/p1.cbox.bin", b""), "laser/p1.cbox.bin"),
-    "cbox_garbage": (write("laser/p1.cbox.bin", b"\x00" * 999), "laser/p1.cbox.bin"),
-    "sidecar_not_json": (write("laser/p1.cbox.json", b"{fs_hz: 1000"), "laser/p1.cbox.json"),
-    "sidecar_bad_rate": (sidecar("fs_hz", -1000), "laser/p1.cbox.json"),
-    "mseed_garbage": (write("accel/C1.mseed", b"\x01" * 4096), "accel/C1.mseed"),
-    "mseed_empty": (write("accel/C1.mseed", b""), "accel/C1.mseed"),
-    "accel_link_out": (link_out("accel/C1.mseed"), "['A1'] have no data"),
-}
+CORPUS = corpus(TINY)
 
 
 _GOOD_STORE: dict[str, Path] = {}
@@ -399,3 +295,33 @@ def test_a_bad_campaign_is_refused_and_the_store_keeps_its_version(
     breaks, names = CORPUS[case]
     breaks(tiny_campaign)
     _refused(capsys, ["ingest", tiny_campaign, "--store", good_store], names, good_store, before)
+
+
+SAMPLE_CORPUS = corpus(SAMPLE)
+
+
+@pytest.fixture(scope="module")
+def sample_store(tmp_path_factory) -> Path:
+    """A store holding the sample campaign (../shared/data), ingested once."""
+    if not (SHARED_DATA / "sample-campaign").is_dir():
+        pytest.skip(f"shared test data not found at {SHARED_DATA}")
+    store = tmp_path_factory.mktemp("sample") / "store"
+    assert main(["ingest", str(SHARED_DATA / "sample-campaign"), "--store", str(store)]) == 0
+    return store
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(SAMPLE_CORPUS))
+def test_a_broken_sample_campaign_is_refused_and_the_store_keeps_its_version(
+    sample_store, tmp_path, capsys, case
+):
+    folder = tmp_path / "sample-campaign"
+    shutil.copytree(SHARED_DATA / "sample-campaign", folder)
+    for p in [folder, *folder.rglob("*")]:
+        p.chmod(0o755 if p.is_dir() else 0o644)  # the shared copy is read-only
+    store = tmp_path / "store"
+    shutil.copytree(sample_store, store, symlinks=True)
+    before = snapshot(store)
+    breaks, names = SAMPLE_CORPUS[case]
+    breaks(folder)
+    _refused(capsys, ["ingest", folder, "--store", store], names, store, before)

@@ -31,7 +31,7 @@ def test_an_edited_manifest_is_a_new_version(tiny_campaign, tmp_path):
         )
     )
     out = write_campaign(store, read_campaign(tiny_campaign))
-    assert out.written["accel"] == 8000 and store.version("accel") == v + 1
+    assert out.written["accel"] == 8000 and store.version("accel") == v + 2
 
 
 def test_counter_wrap_just_after_counter0(tmp_path):

@@ -55,7 +55,7 @@ def test_a_changed_file_is_a_new_version_and_the_old_stays_readable(tiny_campaig
     out = write_campaign(store, read_campaign(tiny_campaign))
     assert out.written["laser"] == 11000
     assert out.previous_files is not None
-    assert store.version("laser") == v0 + 1
+    assert store.version("laser") == v0 + 2  # staged beside the old, then the old pruned
     again = store.read("laser", version=v0).sort_by(
         [("stream_id", "ascending"), ("t_ns", "ascending")]
     )
