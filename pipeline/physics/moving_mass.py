@@ -210,6 +210,11 @@ def simulate_time_varying(
     max_step_s : float
         Longest integration step (s); each interval of ``t_rel_s`` is divided into equal steps.
 
+    Returns
+    -------
+    numpy.ndarray
+        ``(len(x_out_m), len(t_rel_s))``: the deflection (m, up) at the record's times.
+
     Notes
     -----
     The time-varying terms touch only the loaded beam's amplitudes of the integrated
@@ -218,6 +223,64 @@ def simulate_time_varying(
     equations.  The matrices of many steps are formed at once; the recursion itself is a few
     small products per step.
     """
+    basis = _split_basis(system, f_dyn_Hz)
+    train = _moving_train(forces, riders, speed_m_s, basis)
+    t_out = np.asarray(t_rel_s, float)
+    scheme = _newmark(basis, len(train.bodies), t_out, max_step_s)
+    hist = _integrate(basis, train, scheme)[:: scheme.sub]
+    return _deflection(basis, train, scheme, hist, t_out, np.asarray(x_out_m, float))
+
+
+@dataclass(frozen=True)
+class _Basis:
+    """The grid's sine basis split into integrated and static wavenumbers.
+
+    Attributes
+    ----------
+    h, span : float
+        Node spacing and span (m).
+    n_iv : int
+        Intervals of the grid.
+    norm : float
+        Scale ``sqrt(2 / n_iv)`` of the sine vectors.
+    s : numpy.ndarray
+        ``(n_int, n_int)``: the sine vectors at the interior nodes, one column per wavenumber.
+    k_b : numpy.ndarray
+        ``(n_int, n_beams, n_beams)``: each wavenumber's stiffness block (N/m).
+    dyn, stat : numpy.ndarray
+        The integrated and the static wavenumbers (indices into the columns of ``s``).
+    load_beam : int
+        The loaded beam: the track when there is a layer, else the bridge.
+    kn : numpy.ndarray
+        ``(n_dyn,)``: the integrated wavenumbers (1/m).
+    md, cd, kd : numpy.ndarray
+        ``(nd, nd)``, ``nd = n_dyn * n_beams``: mass (kg), damping (N s/m) and stiffness (N/m)
+        of the integrated amplitudes, ordered (wavenumber, beam).
+    lr, out_rows : numpy.ndarray
+        ``(n_dyn,)``: the loaded beam's and the bridge's amplitudes among them.
+    """
+
+    h: float
+    span: float
+    n_iv: int
+    norm: float
+    s: np.ndarray
+    k_b: np.ndarray
+    dyn: np.ndarray
+    stat: np.ndarray
+    load_beam: int
+    kn: np.ndarray
+    md: np.ndarray
+    cd: np.ndarray
+    kd: np.ndarray
+    lr: np.ndarray
+    out_rows: np.ndarray
+
+
+def _split_basis(system: System, f_dyn_Hz: float) -> _Basis:
+    """The sine basis of ``system``, wavenumbers whose lowest frequency is at most
+    ``f_dyn_Hz`` (Hz) integrated, the rest static; :class:`TimeVaryingError` if the structure
+    does not decouple in it."""
     parts = sine_blocks(system)
     if parts is None:
         raise TimeVaryingError(
@@ -227,7 +290,6 @@ def simulate_time_varying(
     m_b, c_b, k_b, _ = parts
     n_int, nb, _ = m_b.shape
     grid = system.grid
-    h, span = grid.h, grid.span_m
     n_iv = grid.n_intervals
     norm = math.sqrt(2.0 / n_iv)
     s = norm * np.sin(np.pi * np.outer(np.arange(1, n_iv), np.arange(1, n_iv)) / n_iv)
@@ -235,146 +297,334 @@ def simulate_time_varying(
         [np.linalg.eigvals(np.linalg.solve(m_b[i], k_b[i])).real.min() for i in range(n_int)]
     )
     dyn = np.flatnonzero(np.sqrt(np.maximum(w2, 0)) <= 2 * math.pi * f_dyn_Hz)
-    stat = np.setdiff1d(np.arange(n_int), dyn)
     n_dyn = len(dyn)
-    load_beam = nb - 1  # the track when there is a layer, else the bridge
     nd = n_dyn * nb
-    # dynamic coordinates ordered (wavenumber, beam)
-    md = np.zeros((nd, nd))
-    cd = np.zeros((nd, nd))
-    kd = np.zeros((nd, nd))
+    md, cd, kd = np.zeros((nd, nd)), np.zeros((nd, nd)), np.zeros((nd, nd))
     for a, i in enumerate(dyn):
         sl = slice(a * nb, (a + 1) * nb)
         md[sl, sl], cd[sl, sl], kd[sl, sl] = m_b[i], c_b[i], k_b[i]
-    lr = np.arange(n_dyn) * nb + load_beam  # the loaded beam's amplitudes
-    out_rows = np.arange(n_dyn) * nb  # the bridge's amplitudes
+    return _Basis(
+        h=grid.h,
+        span=grid.span_m,
+        n_iv=n_iv,
+        norm=norm,
+        s=s,
+        k_b=k_b,
+        dyn=dyn,
+        stat=np.setdiff1d(np.arange(n_int), dyn),
+        load_beam=nb - 1,
+        kn=(np.pi * np.arange(1, n_iv) / grid.span_m)[dyn],
+        md=md,
+        cd=cd,
+        kd=kd,
+        lr=np.arange(n_dyn) * nb + (nb - 1),
+        out_rows=np.arange(n_dyn) * nb,
+    )
 
+
+@dataclass(frozen=True)
+class _Train:
+    """The moving loads and what rides them.
+
+    Attributes
+    ----------
+    v : float
+        Speed (m/s).
+    p, offsets : numpy.ndarray
+        ``(n_loads,)``: the loads (N, down) and their offsets behind the front (m).
+    m_un : numpy.ndarray
+        ``(n_loads,)``: the unsprung masses (kg).
+    bodies : numpy.ndarray
+        ``(n_bodies,)``: the loads that carry a sprung body.
+    m_sp, k_s, c_s : numpy.ndarray
+        ``(n_bodies,)``: the bodies' masses (kg), spring stiffnesses (N/m) and dashpots (N s/m).
+    table : tuple of numpy.ndarray
+        The static modes' kernels of :func:`_static_kernel`.
+    """
+
+    v: float
+    p: np.ndarray
+    offsets: np.ndarray
+    m_un: np.ndarray
+    bodies: np.ndarray
+    m_sp: np.ndarray
+    k_s: np.ndarray
+    c_s: np.ndarray
+    table: tuple[np.ndarray, np.ndarray]
+
+    def positions(self, tk: np.ndarray) -> np.ndarray:
+        """``(T, n_loads)``: the loads' positions (m) along the span at the times ``tk`` (s)."""
+        return self.v * tk[:, None] - self.offsets
+
+
+def _moving_train(forces: Forces, riders: Riders, speed_m_s: float, basis: _Basis) -> _Train:
+    """The loads of ``forces`` at ``speed_m_s`` (m/s) with the masses and bodies of
+    ``riders``."""
     p = np.asarray(forces.loads_N, float)
-    offsets = np.asarray(forces.offsets_m, float)
-    m_un = riders.mass_fraction * p / GRAVITY_M_S2
     bodies = np.flatnonzero(riders.sprung_fraction * p > 0)
     m_sp = riders.sprung_fraction * p[bodies] / GRAVITY_M_S2
     wb = 2 * math.pi * riders.body_freq_Hz
-    k_s = m_sp * wb**2
-    c_s = 2 * riders.body_zeta * m_sp * wb
-    v = speed_m_s
-    kn = (np.pi * np.arange(1, n_iv) / span)[dyn]  # wavenumbers (1/m) of the dynamic modes
-    s_dyn = s[:, dyn]
-    table = _static_kernel(k_b, stat, load_beam, n_iv, span)
+    return _Train(
+        v=speed_m_s,
+        p=p,
+        offsets=np.asarray(forces.offsets_m, float),
+        m_un=riders.mass_fraction * p / GRAVITY_M_S2,
+        bodies=bodies,
+        m_sp=m_sp,
+        k_s=m_sp * wb**2,
+        c_s=2 * riders.body_zeta * m_sp * wb,
+        table=_static_kernel(basis.k_b, basis.stat, basis.load_beam, basis.n_iv, basis.span),
+    )
 
-    t_out = np.asarray(t_rel_s, float)
+
+@dataclass(frozen=True)
+class _Newmark:
+    """Newmark's average-acceleration rule on the state ``(u, v, a)`` of the integrated
+    amplitudes, then ``(u, v, a)`` of the bodies.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The integration times (s), ``sub`` steps per interval of the record.
+    sub : int
+        Steps per interval of the record.
+    dt, gamma, a0, a1 : float
+        The step (s), Newmark's ``gamma``, ``1 / (beta dt^2)`` (1/s^2) and
+        ``gamma / (beta dt)`` (1/s).
+    cx, cy : tuple of float
+        The weights of ``(u, v, a)`` in the M- and the C-weighted combinations ``X`` and ``Y``.
+    a_eff : numpy.ndarray
+        ``(nd, nd)``: the structure's own effective stiffness ``K + a1 C + a0 M`` (N/m).
+    n_state : int
+        Length of the state.
+    iu, iz : list of numpy.ndarray
+        State indices of the amplitudes' and of the bodies' ``u``, ``v`` and ``a``.
+    lu : list of numpy.ndarray
+        State indices of the loaded beam's ``u``, ``v`` and ``a``.
+    sel : numpy.ndarray
+        ``(3, nd + n_bodies)``: ``iu`` and ``iz`` side by side.
+    acc_map, vel_map : numpy.ndarray
+        ``(nd + n_bodies, n_state)``: the new acceleration and velocity as maps of the old
+        state, less their terms in the new displacement.
+    """
+
+    t: np.ndarray
+    sub: int
+    dt: float
+    gamma: float
+    a0: float
+    a1: float
+    cx: tuple[float, float, float]
+    cy: tuple[float, float, float]
+    a_eff: np.ndarray
+    n_state: int
+    iu: list[np.ndarray]
+    iz: list[np.ndarray]
+    lu: list[np.ndarray]
+    sel: np.ndarray
+    acc_map: np.ndarray
+    vel_map: np.ndarray
+
+
+def _newmark(basis: _Basis, nz: int, t_out: np.ndarray, max_step_s: float) -> _Newmark:
+    """The rule for ``nz`` bodies at steps of at most ``max_step_s`` (s) dividing the
+    intervals of ``t_out`` (s)."""
     sub = max(1, math.ceil((t_out[1] - t_out[0]) / max_step_s - 1e-9))
     dt = float(t_out[1] - t_out[0]) / sub
-    t = t_out[0] + dt * np.arange((len(t_out) - 1) * sub + 1)
-    nt = len(t)
     beta, gamma = 0.25, 0.5
     a0, a1 = 1 / (beta * dt**2), gamma / (beta * dt)
-    cx = (a0, 1 / (beta * dt), 1 / (2 * beta) - 1)  # X = M-weighted combination of (u, v, a)
-    cy = (a1, gamma / beta - 1, dt * (gamma / (2 * beta) - 1))  # Y: the C-weighted one
-    a_eff0 = kd + a1 * cd + a0 * md
-    nz = len(bodies)
+    cx = (a0, 1 / (beta * dt), 1 / (2 * beta) - 1)
+    nd = len(basis.md)
     ne = nd + nz
-    n_state = 3 * ne  # (u, v, a) of the modal amplitudes, then (u, v, a) of the bodies
-    iu = [np.arange(nd) + c * nd for c in range(3)]  # state indices of u, v, a
-    iz = [3 * nd + np.arange(nz) + c * nz for c in range(3)]  # and of the bodies'
-    lu = [col[lr] for col in iu]
-    sel = np.concatenate([iu, iz], axis=1)  # (3, ne)
+    iu = [np.arange(nd) + c * nd for c in range(3)]
+    iz = [3 * nd + np.arange(nz) + c * nz for c in range(3)]
+    sel = np.concatenate([iu, iz], axis=1)
     # Newmark's (v, a) from the new displacement d': a' = a0 (d' - d) - cx1 v - cx2 a
-    acc_map = np.zeros((ne, n_state))
+    acc_map = np.zeros((ne, 3 * ne))
     for c, coef in enumerate((-a0, -cx[1], -cx[2])):
         acc_map[np.arange(ne), sel[c]] = coef
     vel_map = dt * gamma * acc_map
     vel_map[np.arange(ne), sel[1]] += 1.0
     vel_map[np.arange(ne), sel[2]] += dt * (1 - gamma)
+    return _Newmark(
+        t=t_out[0] + dt * np.arange((len(t_out) - 1) * sub + 1),
+        sub=sub,
+        dt=dt,
+        gamma=gamma,
+        a0=a0,
+        a1=a1,
+        cx=cx,
+        cy=(a1, gamma / beta - 1, dt * (gamma / (2 * beta) - 1)),
+        a_eff=basis.kd + a1 * basis.cd + a0 * basis.md,
+        n_state=3 * ne,
+        iu=iu,
+        iz=iz,
+        lu=[col[basis.lr] for col in iu],
+        sel=sel,
+        acc_map=acc_map,
+        vel_map=vel_map,
+    )
 
-    def shapes(tk: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Load shapes, slopes and curvatures ``(T, n_loads, n_dyn)`` at the times ``tk``."""
-        x = v * tk[:, None] - offsets
-        on = (x > 0) & (x < span)
-        psi = _hat_shapes(s_dyn, x, h)
-        ang = x[..., None] * kn
-        psi1 = np.where(on[..., None], norm * kn * np.cos(ang), 0.0)
-        psi2 = np.where(on[..., None], -norm * kn**2 * np.sin(ang), 0.0)
-        return psi, psi1, psi2, on
 
-    def weights(tk: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Contact forces (N, up, ``(T, n_loads)``) of the weights and of the unsprung masses
-        riding the static modes' quasi-static deflection, and the suspension forces (N, up on
-        the bodies, ``(T, n_bodies)``) that deflection gives."""
-        w_s, wd_s, a_s = _static_contact_motion(v * tk[:, None] - offsets, on, p, v, table)
-        g_z = k_s * w_s[:, bodies] + c_s * wd_s[:, bodies]
-        fc = -(p + m_un * a_s) * on
-        fc[:, bodies] -= g_z
-        return fc, g_z
+def _shapes(basis: _Basis, train: _Train, tk: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Load shapes, slopes (1/m) and curvatures (1/m^2), ``(T, n_loads, n_dyn)`` each, at the
+    times ``tk`` (s), and which loads are on the span, ``(T, n_loads)``."""
+    x = train.positions(tk)
+    on = (x > 0) & (x < basis.span)
+    psi = _hat_shapes(basis.s[:, basis.dyn], x, basis.h)
+    ang = x[..., None] * basis.kn
+    psi1 = np.where(on[..., None], basis.norm * basis.kn * np.cos(ang), 0.0)
+    psi2 = np.where(on[..., None], -basis.norm * basis.kn**2 * np.sin(ang), 0.0)
+    return psi, psi1, psi2, on
 
-    def transitions(tk: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each step's affine map ``state' = phi @ state + f`` into the times ``tk``, and the
-        loaded beam's unsprung mass matrix there."""
-        psi, psi1, psi2, on = shapes(tk)
-        n_c = len(tk)
-        mu = m_un * on
-        psi_t = np.swapaxes(psi * mu[..., None], 1, 2)  # (T, n_dyn, nf)
-        mt = psi_t @ psi
-        ct = 2 * v * (psi_t @ psi1)
-        kt = v * v * (psi_t @ psi2)
-        onb = on[:, bodies]
-        ks, cs = k_s * onb, c_s * onb
-        pb, pb1 = psi[:, bodies], psi1[:, bodies]
-        pb_t = np.swapaxes(pb, 1, 2)  # (T, n_dyn, nz)
-        ct = ct + (pb_t * cs[:, None]) @ pb
-        kt = kt + (pb_t * ks[:, None]) @ pb + (pb_t * (cs * v)[:, None]) @ pb1
-        kc = ks + a1 * cs
-        # a body off the span rests on the ground: its row is z = 0 (ones on the diagonal)
-        dz = kc + np.where(onb, 0.0, 1.0) + a0 * m_sp
-        b_l = -pb_t * kc[:, None]  # the bodies' columns of K_eff in the loaded rows
-        cz = -(kc[..., None] * pb + (cs * v)[..., None] * pb1)  # their rows, loaded columns
-        s_eff = np.broadcast_to(a_eff0, (n_c, nd, nd)).copy()
-        s_eff[:, lr[:, None], lr] += kt + a1 * ct + a0 * mt - b_l @ (cz / dz[..., None])
-        # Newmark's right-hand side M X + C Y as a map of the state
-        rq = np.zeros((n_c, nd, n_state))
-        rz = np.zeros((n_c, nz, n_state))
-        diag = np.arange(nz)
-        for c in range(3):
-            rq[:, :, iu[c]] = cx[c] * md + cy[c] * cd
-            rq[:, lr[:, None], lu[c]] += cx[c] * mt + cy[c] * ct
-            rq[:, lr[:, None], iz[c]] -= cy[c] * pb_t * cs[:, None]
-            rz[:, :, lu[c]] -= cy[c] * cs[..., None] * pb
-            rz[:, diag, iz[c]] += cx[c] * m_sp + cy[c] * cs
-        rq[:, lr] -= b_l @ (rz / dz[..., None])
-        s_inv = np.linalg.inv(s_eff)
-        fc_w, g_z = weights(tk, on)
-        f_l = np.einsum("tja,tj->ta", psi, fc_w) - np.einsum("tai,ti->ta", b_l, g_z / dz)
-        gq = s_inv @ rq
-        fq = np.einsum("tia,ta->ti", s_inv[:, :, lr], f_l)
-        d_new = np.concatenate([gq, (rz - cz @ gq[:, lr]) / dz[..., None]], axis=1)
-        d_f = np.concatenate([fq, (g_z - np.einsum("tja,ta->tj", cz, fq[:, lr])) / dz], axis=1)
-        phi = np.empty((n_c, n_state, n_state))
-        f = np.empty((n_c, n_state))
-        phi[:, sel[0]] = d_new
-        phi[:, sel[1]] = dt * gamma * a0 * d_new + vel_map
-        phi[:, sel[2]] = a0 * d_new + acc_map
-        f[:, sel[0]] = d_f
-        f[:, sel[1]] = dt * gamma * a0 * d_f
-        f[:, sel[2]] = a0 * d_f
-        return phi, f, mt
 
-    hist = np.zeros((nt, n_state))
-    state = np.zeros(n_state)
-    psi0, _, _, on0 = shapes(t[:1])
-    m0 = md.copy()
-    m0[lr[:, None], lr] += np.swapaxes(psi0[0] * (m_un * on0[0])[:, None], 0, 1) @ psi0[0]
-    rhs0 = np.zeros(nd)
-    rhs0[lr] = psi0[0].T @ weights(t[:1], on0)[0][0]
-    state[iu[2]] = np.linalg.solve(m0, rhs0)  # at rest: the acceleration the loads give
+def _weights(train: _Train, tk: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Contact forces (N, up, ``(T, n_loads)``) of the weights and of the unsprung masses
+    riding the static modes' quasi-static deflection, and the suspension forces (N, up on
+    the bodies, ``(T, n_bodies)``) that deflection gives."""
+    w_s, wd_s, a_s = _static_contact_motion(train.positions(tk), on, train.p, train.v, train.table)
+    g_z = train.k_s * w_s[:, train.bodies] + train.c_s * wd_s[:, train.bodies]
+    fc = -(train.p + train.m_un * a_s) * on
+    fc[:, train.bodies] -= g_z
+    return fc, g_z
+
+
+@dataclass(frozen=True)
+class _Coupling:
+    """The time-varying terms of the steps into the times of a chunk, ``T`` of them.
+
+    Attributes
+    ----------
+    on : numpy.ndarray
+        ``(T, n_loads)``: which loads are on the span.
+    psi : numpy.ndarray
+        ``(T, n_loads, n_dyn)``: the load shapes.
+    mt, ct : numpy.ndarray
+        ``(T, n_dyn, n_dyn)``: the riders' mass (kg) and damping (N s/m) in the loaded rows.
+    cs : numpy.ndarray
+        ``(T, n_bodies)``: the dashpots (N s/m) of the bodies on the span.
+    pb, pb_t : numpy.ndarray
+        ``(T, n_bodies, n_dyn)``: the bodies' load shapes, and transposed.
+    dz : numpy.ndarray
+        ``(T, n_bodies)``: the bodies' (diagonal) block of the effective stiffness (N/m).
+    b_l, cz : numpy.ndarray
+        ``(T, n_dyn, n_bodies)`` and ``(T, n_bodies, n_dyn)``: the bodies' columns in the loaded
+        rows and their rows in the loaded columns of the effective stiffness (N/m).
+    s_eff : numpy.ndarray
+        ``(T, nd, nd)``: the amplitudes' effective stiffness with the bodies eliminated (N/m).
+    """
+
+    on: np.ndarray
+    psi: np.ndarray
+    mt: np.ndarray
+    ct: np.ndarray
+    cs: np.ndarray
+    pb: np.ndarray
+    pb_t: np.ndarray
+    dz: np.ndarray
+    b_l: np.ndarray
+    cz: np.ndarray
+    s_eff: np.ndarray
+
+
+def _coupling(basis: _Basis, train: _Train, scheme: _Newmark, tk: np.ndarray) -> _Coupling:
+    """The riders' terms at the times ``tk`` (s)."""
+    psi, psi1, psi2, on = _shapes(basis, train, tk)
+    v, lr = train.v, basis.lr
+    psi_t = np.swapaxes(psi * (train.m_un * on)[..., None], 1, 2)  # (T, n_dyn, n_loads)
+    mt = psi_t @ psi
+    ct = 2 * v * (psi_t @ psi1)
+    kt = v * v * (psi_t @ psi2)
+    onb = on[:, train.bodies]
+    ks, cs = train.k_s * onb, train.c_s * onb
+    pb, pb1 = psi[:, train.bodies], psi1[:, train.bodies]
+    pb_t = np.swapaxes(pb, 1, 2)
+    ct = ct + (pb_t * cs[:, None]) @ pb
+    kt = kt + (pb_t * ks[:, None]) @ pb + (pb_t * (cs * v)[:, None]) @ pb1
+    kc = ks + scheme.a1 * cs
+    # a body off the span rests on the ground: its row is z = 0 (ones on the diagonal)
+    dz = kc + np.where(onb, 0.0, 1.0) + scheme.a0 * train.m_sp
+    b_l = -pb_t * kc[:, None]
+    cz = -(kc[..., None] * pb + (cs * v)[..., None] * pb1)
+    s_eff = np.broadcast_to(scheme.a_eff, (len(tk), *scheme.a_eff.shape)).copy()
+    s_eff[:, lr[:, None], lr] += kt + scheme.a1 * ct + scheme.a0 * mt - b_l @ (cz / dz[..., None])
+    return _Coupling(
+        on=on, psi=psi, mt=mt, ct=ct, cs=cs, pb=pb, pb_t=pb_t, dz=dz, b_l=b_l, cz=cz, s_eff=s_eff
+    )
+
+
+def _rhs_maps(
+    basis: _Basis, train: _Train, scheme: _Newmark, cp: _Coupling
+) -> tuple[np.ndarray, np.ndarray]:
+    """Newmark's right-hand side ``M X + C Y`` as maps of the state: the amplitudes' rows
+    (bodies eliminated), ``(T, nd, n_state)``, and the bodies', ``(T, n_bodies, n_state)``."""
+    lr = basis.lr
+    rq = np.zeros((len(cp.on), len(basis.md), scheme.n_state))
+    rz = np.zeros((len(cp.on), len(train.bodies), scheme.n_state))
+    diag = np.arange(len(train.bodies))
+    for c in range(3):
+        cx, cy, lu, iz = scheme.cx[c], scheme.cy[c], scheme.lu[c], scheme.iz[c]
+        rq[:, :, scheme.iu[c]] = cx * basis.md + cy * basis.cd
+        rq[:, lr[:, None], lu] += cx * cp.mt + cy * cp.ct
+        rq[:, lr[:, None], iz] -= cy * cp.pb_t * cp.cs[:, None]
+        rz[:, :, lu] -= cy * cp.cs[..., None] * cp.pb
+        rz[:, diag, iz] += cx * train.m_sp + cy * cp.cs
+    rq[:, lr] -= cp.b_l @ (rz / cp.dz[..., None])
+    return rq, rz
+
+
+def _transitions(
+    basis: _Basis, train: _Train, scheme: _Newmark, tk: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each step's affine map ``state' = phi @ state + f`` into the times ``tk`` (s):
+    ``phi`` ``(T, n_state, n_state)`` and ``f`` ``(T, n_state)``."""
+    cp = _coupling(basis, train, scheme, tk)
+    rq, rz = _rhs_maps(basis, train, scheme, cp)
+    lr, sel = basis.lr, scheme.sel
+    s_inv = np.linalg.inv(cp.s_eff)
+    fc_w, g_z = _weights(train, tk, cp.on)
+    f_l = np.einsum("tja,tj->ta", cp.psi, fc_w) - np.einsum("tai,ti->ta", cp.b_l, g_z / cp.dz)
+    gq = s_inv @ rq
+    fq = np.einsum("tia,ta->ti", s_inv[:, :, lr], f_l)
+    d_new = np.concatenate([gq, (rz - cp.cz @ gq[:, lr]) / cp.dz[..., None]], axis=1)
+    d_f = np.concatenate([fq, (g_z - np.einsum("tja,ta->tj", cp.cz, fq[:, lr])) / cp.dz], axis=1)
+    phi = np.empty((len(tk), scheme.n_state, scheme.n_state))
+    f = np.empty((len(tk), scheme.n_state))
+    phi[:, sel[0]] = d_new
+    phi[:, sel[1]] = scheme.dt * scheme.gamma * scheme.a0 * d_new + scheme.vel_map
+    phi[:, sel[2]] = scheme.a0 * d_new + scheme.acc_map
+    f[:, sel[0]] = d_f
+    f[:, sel[1]] = scheme.dt * scheme.gamma * scheme.a0 * d_f
+    f[:, sel[2]] = scheme.a0 * d_f
+    return phi, f
+
+
+def _initial_state(basis: _Basis, train: _Train, scheme: _Newmark) -> np.ndarray:
+    """The state at rest at the first time: the acceleration the loads give."""
+    lr, t0 = basis.lr, scheme.t[:1]
+    psi0, _, _, on0 = _shapes(basis, train, t0)
+    m0 = basis.md.copy()
+    m0[lr[:, None], lr] += np.swapaxes(psi0[0] * (train.m_un * on0[0])[:, None], 0, 1) @ psi0[0]
+    rhs0 = np.zeros(len(basis.md))
+    rhs0[lr] = psi0[0].T @ _weights(train, t0, on0)[0][0]
+    state = np.zeros(scheme.n_state)
+    state[scheme.iu[2]] = np.linalg.solve(m0, rhs0)
+    return state
+
+
+def _integrate(basis: _Basis, train: _Train, scheme: _Newmark) -> np.ndarray:
+    """``(len(scheme.t), n_state)``: the state at every integration time."""
+    t, nt = scheme.t, len(scheme.t)
+    hist = np.zeros((nt, scheme.n_state))
+    state = _initial_state(basis, train, scheme)
     hist[0] = state
     # with nothing on the span the map is the structure's own: formed once
-    x_all = v * t[:, None] - offsets
-    loaded = np.flatnonzero(np.any((x_all > 0) & (x_all < span), axis=1)[1:]) + 1
-    phi_off = transitions(np.array([-1e9]))[0][0]
+    x_all = train.positions(t)
+    loaded = np.flatnonzero(np.any((x_all > 0) & (x_all < basis.span), axis=1)[1:]) + 1
+    powers = _powers(_transitions(basis, train, scheme, np.array([-1e9]))[0][0], OFF_BLOCK)
     where = np.full(nt, -1)
     where[loaded] = np.arange(len(loaded))
-    chunk_steps = max(16, int(4e6 // n_state**2))
-    powers = _powers(phi_off, OFF_BLOCK)
+    chunk_steps = max(16, int(4e6 // scheme.n_state**2))
     block, phi, f = -1, None, None
     k = 1
     while k < nt:
@@ -388,36 +638,70 @@ def simulate_time_varying(
             continue
         if j // chunk_steps != block:
             block = j // chunk_steps
-            phi, f, _ = transitions(t[loaded[block * chunk_steps : (block + 1) * chunk_steps]])
+            chunk = t[loaded[block * chunk_steps : (block + 1) * chunk_steps]]
+            phi, f = _transitions(basis, train, scheme, chunk)
         i = j - block * chunk_steps
         state = phi[i] @ state + f[i]
         hist[k] = state
         k += 1
-    hist, t = hist[::sub], t_out
-    nt = len(t)
-    hist_q = np.stack([hist[:, col] for col in lu], axis=1)  # (nt, 3, n_dyn)
-    hist_out = hist[:, iu[0][out_rows]]
-    hist_z = np.stack([hist[:, iz[0]], hist[:, iz[1]]], axis=1)
+    return hist
 
-    x_out = np.asarray(x_out_m, float)
-    out_shapes = _hat_shapes(s, x_out, h)  # (n_out, n_int)
-    y = out_shapes[:, dyn] @ hist_out.T
-    if len(stat):
-        # nodal static influence: deflection at x_out of a unit load on node i of the loaded beam
-        k_stat = np.linalg.inv(k_b[stat])[:, 0, load_beam]
-        g_nodes = (out_shapes[:, stat] * k_stat) @ s[:, stat].T  # (n_out, n_int)
-        for c0 in range(0, nt, CHUNK_STEPS):
-            sl = slice(c0, c0 + CHUNK_STEPS)
-            psi, psi1, psi2, on = shapes(t[sl])
-            uq, vq, aq = (hist_q[sl, j][:, None, :] for j in range(3))
-            w_c = np.sum(psi * uq, axis=-1)
-            wd_c = np.sum(psi * vq + v * psi1 * uq, axis=-1)
-            a_c = np.sum(psi * aq + 2 * v * psi1 * vq + v * v * psi2 * uq, axis=-1)
-            # contact forces (up, on the loaded beam): weight, unsprung inertia, suspension
-            fc = weights(t[sl], on)[0] - m_un * on * a_c
-            onb = on[:, bodies]
-            zb, zbd = hist_z[sl, 0], hist_z[sl, 1]
-            fc[:, bodies] += onb * (k_s * (zb - w_c[:, bodies]) + c_s * (zbd - wd_c[:, bodies]))
-            g_x = _hat_shapes(g_nodes.T, v * t[sl, None] - offsets, h)  # (T, nf, n_out)
-            y[:, sl] += np.einsum("tjo,tj->ot", g_x, fc)
+
+def _deflection(
+    basis: _Basis,
+    train: _Train,
+    scheme: _Newmark,
+    hist: np.ndarray,
+    t: np.ndarray,
+    x_out: np.ndarray,
+) -> np.ndarray:
+    """``(n_out, len(t))``: the bridge's deflection (m, up) at ``x_out`` (m) from the states
+    ``hist`` at the record's times ``t`` (s), the static wavenumbers' response included."""
+    out_shapes = _hat_shapes(basis.s, x_out, basis.h)  # (n_out, n_int)
+    y = out_shapes[:, basis.dyn] @ hist[:, scheme.iu[0][basis.out_rows]].T
+    if len(basis.stat):
+        y += _static_response(basis, train, scheme, hist, t, out_shapes)
     return y
+
+
+def _static_response(
+    basis: _Basis,
+    train: _Train,
+    scheme: _Newmark,
+    hist: np.ndarray,
+    t: np.ndarray,
+    out_shapes: np.ndarray,
+) -> np.ndarray:
+    """``(n_out, len(t))``: the static wavenumbers' deflection (m, up) under the contact
+    forces, read by ``out_shapes`` (the outputs' hat shapes, ``(n_out, n_int)``)."""
+    # nodal static influence: deflection at x_out of a unit load on node i of the loaded beam
+    k_stat = np.linalg.inv(basis.k_b[basis.stat])[:, 0, basis.load_beam]
+    g_nodes = (out_shapes[:, basis.stat] * k_stat) @ basis.s[:, basis.stat].T  # (n_out, n_int)
+    q = np.stack([hist[:, col] for col in scheme.lu], axis=1)  # (nt, 3, n_dyn)
+    z = np.stack([hist[:, scheme.iz[0]], hist[:, scheme.iz[1]]], axis=1)  # (nt, 2, n_bodies)
+    y = np.empty((len(out_shapes), len(t)))
+    for c0 in range(0, len(t), CHUNK_STEPS):
+        sl = slice(c0, c0 + CHUNK_STEPS)
+        fc = _contact_forces(basis, train, t[sl], q[sl], z[sl])
+        g_x = _hat_shapes(g_nodes.T, train.positions(t[sl]), basis.h)  # (T, n_loads, n_out)
+        y[:, sl] = np.einsum("tjo,tj->ot", g_x, fc)
+    return y
+
+
+def _contact_forces(
+    basis: _Basis, train: _Train, tk: np.ndarray, q: np.ndarray, z: np.ndarray
+) -> np.ndarray:
+    """``(T, n_loads)``: the contact forces (N, up, on the loaded beam) at the times ``tk``
+    (s) -- weight, unsprung inertia, suspension -- given the loaded beam's ``(u, v, a)``,
+    ``q`` ``(T, 3, n_dyn)``, and the bodies' ``(u, v)``, ``z`` ``(T, 2, n_bodies)``."""
+    psi, psi1, psi2, on = _shapes(basis, train, tk)
+    v, bodies = train.v, train.bodies
+    uq, vq, aq = (q[:, j][:, None, :] for j in range(3))
+    w_c = np.sum(psi * uq, axis=-1)
+    wd_c = np.sum(psi * vq + v * psi1 * uq, axis=-1)
+    a_c = np.sum(psi * aq + 2 * v * psi1 * vq + v * v * psi2 * uq, axis=-1)
+    fc = _weights(train, tk, on)[0] - train.m_un * on * a_c
+    spring = train.k_s * (z[:, 0] - w_c[:, bodies])
+    dashpot = train.c_s * (z[:, 1] - wd_c[:, bodies])
+    fc[:, bodies] += on[:, bodies] * (spring + dashpot)
+    return fc

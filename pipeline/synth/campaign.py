@@ -215,18 +215,17 @@ def write_synthetic_campaign(
         What to simulate.
     seed : int
         Seed of every random draw (noise, excitation).
+
+    Returns
+    -------
+    dict
+        The truth, as written to ``truth_path``.
     """
     spec = spec or SynthSpec()
     folder, truth_path = Path(folder), Path(truth_path)
-    if truth_path.resolve().is_relative_to(folder.resolve()):
-        raise ValueError("the truth file must lie outside the campaign folder")
-    if folder.exists() and any(folder.iterdir()):
-        raise FileExistsError(f"{folder} exists and is not empty")
-    (folder / "accel").mkdir(parents=True, exist_ok=True)
-    (folder / "laser").mkdir(exist_ok=True)
+    _make_campaign_folder(folder, truth_path)
     rng = np.random.default_rng(seed)
     sensors = _sensors(spec.span_m)
-    modes = spec.modes()
     truth: dict = {
         "campaign": spec.campaign_id,
         "seed": seed,
@@ -234,101 +233,153 @@ def write_synthetic_campaign(
         "chain_offset_s": spec.chain_offset_s,
         "passages": {},
     }
-    sensitivity = 4.0e5
     if spec.ambient_minutes > 0:
-        n = round(spec.ambient_minutes * 60 * 200)
-        x = np.array([s["x_m"] for s in sensors])
-        y = np.array([s["y_m"] for s in sensors])
-        acc = chain_records(
-            modes,
-            x,
-            y,
-            spec.span_m,
-            fs_hz=200.0,
-            n=n,
-            offset_s=spec.chain_offset_s,
-            chain_of=np.array([s["chain"] for s in sensors]),
-            noise_ms2=spec.accel_noise_ms2,
-            rng=rng,
-        )
-        counts = np.rint(acc * sensitivity).astype(np.int32)
-        for c in (0, 1):
-            traces = [
-                (
-                    s["nslc"],
-                    spec.start_ns + (round(spec.chain_offset_s * 1e9) if c else 0),
-                    200.0,
-                    counts[i],
-                )
-                for i, s in enumerate(sensors)
-                if s["chain"] == c
-            ]
-            write_miniseed(folder / "accel" / f"BRC{c + 1}.mseed", traces)
-        truth["modes"] = [
-            {
-                "kind": m.kind,
-                "order": m.order,
-                "f_Hz": m.f_Hz,
-                "zeta": m.zeta,
-                "shape": {
-                    s["id"]: float(v)
-                    for s, v in zip(
-                        sensors,
-                        m.shape(x, y, spec.span_m) / np.abs(m.shape(x, y, spec.span_m)).max(),
-                        strict=True,
-                    )
-                },
-            }
-            for m in modes
-        ]
-    passages_toml = []
+        _write_ambient(folder, spec, sensors, rng)
+        truth["modes"] = _modes_truth(spec, sensors)
     lasers = default_lasers(spec)
-    t_passage = spec.start_ns + round(spec.ambient_minutes * 60e9) + 3_600_000_000_000
+    passages_toml = []
+    t_passage = spec.start_ns + round(spec.ambient_minutes * 60e9) + _HOUR_NS
     for p in spec.passages:
-        table = TRAIN_TABLES[p.train]
-        t, w, model, true_speed = simulate_passage(spec, p)
-        n = len(t)
-        distances = laser_distances(spec, lasers, w, rng)
-        t0 = t_passage
-        rel = f"laser/{p.id}.{'cbox.bin' if p.fmt == 'cbox' else 'csv'}"
-        if p.fmt == "cbox":
-            codes = np.stack([laser_codes(d) for d in distances], axis=1)
-            write_cbox(folder / rel, codes, t0_ns=t0, counter0=int(rng.integers(0, 2**32)))
-        else:
-            codes = [laser_codes(d) for d in distances]
-            mm = [(c * 102 / 65520 - 1) * 50 / 100 for c in codes]
-            write_sensortool(folder / rel, mm, t0_ns=t0, jitter_ms=0.8, rng=rng)
-        truth["passages"][p.id] = {
-            "speed_kmh_true": true_speed * 3.6,
-            "speed_kmh_manifest": p.speed_kmh,
-            "t_front_at_x0_utc": iso_utc(t0 + round(p.lead_s * 1e9)),
-            "t_entry_s_in_window": p.lead_s,
-            "format": p.fmt,
-            "samples": n,
-            "effects": {name: dict(vals) for name, vals in p.effects},
-            "speed_factor": p.true_speed_factor,
-            "train": p.train,
-            "weights_known": table["weights_known"],
-            "dx_m": model.grid.h,
-            "peak_mm": float(-w.min() * 1e3),
-        }
-        passages_toml.append(
-            {
-                "id": p.id,
-                "laser_files": [rel],
-                "start": iso_utc(t0),
-                "end": iso_utc(t0 + n * 1_000_000),
-                "speed_kmh": p.speed_kmh,
-                "direction": "+x",
-                "train": p.train,
-            }
-        )
-        t_passage += 3_600_000_000_000
+        record, entry = _write_passage(folder, spec, p, lasers, t_passage, rng)
+        truth["passages"][p.id] = record
+        passages_toml.append(entry)
+        t_passage += _HOUR_NS
     truth["model"] = {
         "laser_noise_m": spec.laser_noise_m,
         "twist_rad_per_m": spec.twist_rad_per_m,
         "ambient_zeta": spec.ambient_zeta,
     }
+    (folder / "campaign.toml").write_text(_campaign_toml(spec, sensors, lasers, passages_toml))
+    truth_path.parent.mkdir(parents=True, exist_ok=True)
+    truth_path.write_text(json.dumps(truth, indent=1))
+    return truth
+
+
+_HOUR_NS = 3_600_000_000_000
+"""One hour (ns): the passages follow the ambient record and each other at this spacing."""
+
+_SENSITIVITY_COUNTS_PER_MS2 = 4.0e5
+"""The accelerometers' sensitivity (counts per m/s^2)."""
+
+
+def _make_campaign_folder(folder: Path, truth_path: Path) -> None:
+    """Create ``folder`` with its ``accel`` and ``laser`` subfolders; refuse a non-empty
+    ``folder`` or a ``truth_path`` inside it."""
+    if truth_path.resolve().is_relative_to(folder.resolve()):
+        raise ValueError("the truth file must lie outside the campaign folder")
+    if folder.exists() and any(folder.iterdir()):
+        raise FileExistsError(f"{folder} exists and is not empty")
+    (folder / "accel").mkdir(parents=True, exist_ok=True)
+    (folder / "laser").mkdir(exist_ok=True)
+
+
+def _write_ambient(
+    folder: Path, spec: SynthSpec, sensors: list[dict], rng: np.random.Generator
+) -> None:
+    """Write the two chains' ambient records (200 Hz, ``spec.ambient_minutes`` long) as
+    ``accel/BRC1.mseed`` and ``accel/BRC2.mseed``, the second chain ``spec.chain_offset_s``
+    (s) late."""
+    n = round(spec.ambient_minutes * 60 * 200)
+    acc = chain_records(
+        spec.modes(),
+        np.array([s["x_m"] for s in sensors]),
+        np.array([s["y_m"] for s in sensors]),
+        spec.span_m,
+        fs_hz=200.0,
+        n=n,
+        offset_s=spec.chain_offset_s,
+        chain_of=np.array([s["chain"] for s in sensors]),
+        noise_ms2=spec.accel_noise_ms2,
+        rng=rng,
+    )
+    counts = np.rint(acc * _SENSITIVITY_COUNTS_PER_MS2).astype(np.int32)
+    for c in (0, 1):
+        t0_ns = spec.start_ns + (round(spec.chain_offset_s * 1e9) if c else 0)
+        traces = [
+            (s["nslc"], t0_ns, 200.0, counts[i]) for i, s in enumerate(sensors) if s["chain"] == c
+        ]
+        write_miniseed(folder / "accel" / f"BRC{c + 1}.mseed", traces)
+
+
+def _modes_truth(spec: SynthSpec, sensors: list[dict]) -> list[dict]:
+    """The true modes (frequency in Hz, damping ratio) and their shapes at the sensors,
+    scaled to a largest magnitude of one."""
+    x = np.array([s["x_m"] for s in sensors])
+    y = np.array([s["y_m"] for s in sensors])
+    out = []
+    for m in spec.modes():
+        shape = m.shape(x, y, spec.span_m) / np.abs(m.shape(x, y, spec.span_m)).max()
+        out.append(
+            {
+                "kind": m.kind,
+                "order": m.order,
+                "f_Hz": m.f_Hz,
+                "zeta": m.zeta,
+                "shape": {s["id"]: float(v) for s, v in zip(sensors, shape, strict=True)},
+            }
+        )
+    return out
+
+
+def _write_passage(
+    folder: Path,
+    spec: SynthSpec,
+    p: PassageSpec,
+    lasers: list[dict],
+    t0_ns: int,
+    rng: np.random.Generator,
+) -> tuple[dict, dict]:
+    """Simulate passage ``p`` and write its laser file, the record starting at ``t0_ns``
+    (ns, UTC); returns its truth entry and its manifest entry."""
+    t, w, model, true_speed = simulate_passage(spec, p)
+    n = len(t)
+    distances = laser_distances(spec, lasers, w, rng)
+    rel = f"laser/{p.id}.{'cbox.bin' if p.fmt == 'cbox' else 'csv'}"
+    _write_laser_file(folder / rel, p.fmt, distances, t0_ns, rng)
+    truth = {
+        "speed_kmh_true": true_speed * 3.6,
+        "speed_kmh_manifest": p.speed_kmh,
+        "t_front_at_x0_utc": iso_utc(t0_ns + round(p.lead_s * 1e9)),
+        "t_entry_s_in_window": p.lead_s,
+        "format": p.fmt,
+        "samples": n,
+        "effects": {name: dict(vals) for name, vals in p.effects},
+        "speed_factor": p.true_speed_factor,
+        "train": p.train,
+        "weights_known": TRAIN_TABLES[p.train]["weights_known"],
+        "dx_m": model.grid.h,
+        "peak_mm": float(-w.min() * 1e3),
+    }
+    manifest = {
+        "id": p.id,
+        "laser_files": [rel],
+        "start": iso_utc(t0_ns),
+        "end": iso_utc(t0_ns + n * 1_000_000),
+        "speed_kmh": p.speed_kmh,
+        "direction": "+x",
+        "train": p.train,
+    }
+    return truth, manifest
+
+
+def _write_laser_file(
+    path: Path, fmt: str, distances: list[np.ndarray], t0_ns: int, rng: np.random.Generator
+) -> None:
+    """Write the lasers' distances (mm, 1 kHz from ``t0_ns``, ns UTC) as a C-Box capture
+    (``fmt == "cbox"``) or a sensorTOOL export."""
+    if fmt == "cbox":
+        codes = np.stack([laser_codes(d) for d in distances], axis=1)
+        write_cbox(path, codes, t0_ns=t0_ns, counter0=int(rng.integers(0, 2**32)))
+    else:
+        codes = [laser_codes(d) for d in distances]
+        mm = [(c * 102 / 65520 - 1) * 50 / 100 for c in codes]
+        write_sensortool(path, mm, t0_ns=t0_ns, jitter_ms=0.8, rng=rng)
+
+
+def _campaign_toml(
+    spec: SynthSpec, sensors: list[dict], lasers: list[dict], passages: list[dict]
+) -> str:
+    """The campaign manifest: campaign, bridge, sensors, passages and trains."""
     lines = [
         "[campaign]",
         f'id = "{spec.campaign_id}"',
@@ -348,31 +399,48 @@ def write_synthetic_campaign(
             "",
         ]
     if spec.ambient_minutes > 0:
-        for s in sensors:
-            lines += [
-                "[[accelerometers]]",
-                f'id = "{s["id"]}"',
-                f'nslc = "{s["nslc"]}"',
-                f"x_m = {s['x_m']}",
-                f"y_m = {s['y_m']}",
-                'direction = "z"',
-                f"sensitivity_counts_per_ms2 = {sensitivity}",
-                "",
-            ]
+        lines += _accelerometers_toml(sensors)
     if spec.passages:
-        for laser in lasers:
-            lines += ["[[lasers]]"] + [f"{k} = {_toml_value(v)}" for k, v in laser.items()] + [""]
-    for p in passages_toml:
-        lines += ["[[passages]]"] + [f"{k} = {_toml_value(v)}" for k, v in p.items()] + [""]
+        lines += _array_of_tables("lasers", lasers)
+    lines += _array_of_tables("passages", passages)
     for name in sorted({p.train for p in spec.passages}):
-        t = TRAIN_TABLES[name]
+        lines += _train_toml(name)
+    return "\n".join(lines)
+
+
+def _accelerometers_toml(sensors: list[dict]) -> list[str]:
+    """The ``[[accelerometers]]`` entries, vertical, one per sensor."""
+    lines = []
+    for s in sensors:
         lines += [
-            f"[trains.{name}]",
-            f"weights_known = {_toml_value(t['weights_known'])}",
-            "vehicles = [",
+            "[[accelerometers]]",
+            f'id = "{s["id"]}"',
+            f'nslc = "{s["nslc"]}"',
+            f"x_m = {s['x_m']}",
+            f"y_m = {s['y_m']}",
+            'direction = "z"',
+            f"sensitivity_counts_per_ms2 = {_SENSITIVITY_COUNTS_PER_MS2}",
+            "",
         ]
-        lines += [f"  {_toml_value(v)}," for v in t["vehicles"]] + ["]", ""]
-    (folder / "campaign.toml").write_text("\n".join(lines))
-    truth_path.parent.mkdir(parents=True, exist_ok=True)
-    truth_path.write_text(json.dumps(truth, indent=1))
-    return truth
+    return lines
+
+
+def _array_of_tables(name: str, entries: list[dict]) -> list[str]:
+    """``[[name]]`` tables, one per entry, its items in order."""
+    lines = []
+    for entry in entries:
+        lines += [f"[[{name}]]"] + [f"{k} = {_toml_value(v)}" for k, v in entry.items()] + [""]
+    return lines
+
+
+def _train_toml(name: str) -> list[str]:
+    """The ``[trains.<name>]`` table of :data:`TRAIN_TABLES`."""
+    table = TRAIN_TABLES[name]
+    return [
+        f"[trains.{name}]",
+        f"weights_known = {_toml_value(table['weights_known'])}",
+        "vehicles = [",
+        *(f"  {_toml_value(v)}," for v in table["vehicles"]),
+        "]",
+        "",
+    ]
