@@ -1,7 +1,7 @@
 """Calibration on synthetic passages with known parameters (issue 5's must-show): over ten noise
 seeds every identifiable parameter lands within 3 reported standard deviations of the truth, the
 reported deviation is within a factor 2 of the spread across seeds, and the ballast layer's
-k_f and c_f are reported non-identifiable with the paper's track.  The default suite fits three
+k_f and c_f are reported non-identifiable with the paper's track.  The default suite fits two
 of the seeds (the ten, and the spread, are slow: 140 s)."""
 
 import functools
@@ -14,7 +14,7 @@ from pipeline.synth.campaign import PassageSpec
 from tests.support.synthetic import SPEC, fit_model, noisy_record, truth_passage
 
 SEEDS = range(10)
-FAST_SEEDS = range(3)
+FAST_SEEDS = range(2)
 TRUE = {
     "bridge_damping.zeta": 0.03,
     "speed_error.speed_factor": 1.04,

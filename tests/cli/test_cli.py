@@ -53,17 +53,21 @@ def test_effects_text():
         ("[effects.ballast_coupling]\nkf_MPa = 490\n", "did you mean 'kf_Pa'?"),
     ],
 )
-def test_bad_model_file_exits_2_naming_the_key(tmp_path, text, expected):
+def test_bad_model_file_exits_2_naming_the_key(tmp_path, capsys, text, expected):
+    """In-process (``ballast.cli.main``): the refusal, not the interpreter start, is tested."""
+    from ballast.cli import main
+
     model = tmp_path / "bad.toml"
     model.write_text(text)
     for argv in (
         ("model", "check", str(model)),
         ("velocity-study", "--model", str(model), "--speeds", "100", "110", "10"),
     ):
-        r = ballast(*argv)
-        assert r.returncode == 2, (argv, r.stdout, r.stderr)
-        assert expected in r.stderr and str(model) in r.stderr
-        assert r.stdout == ""
+        code = main(list(argv))
+        out, err = capsys.readouterr()
+        assert code == 2, (argv, out, err)
+        assert expected in err and str(model) in err
+        assert out == ""
 
 
 def test_model_check_prints_the_version(tmp_path):

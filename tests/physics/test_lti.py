@@ -49,21 +49,23 @@ def test_classical_shortcut_equals_complex_eigen_decomposition():
 
 
 def test_critically_damped_modes_fall_back_to_the_matrix_exponential():
-    spec = StructureSpec(GRID, Beam(paper.MASS_KG_M, paper.EI_NM2), bridge_zeta=1.0)
-    solver, w = run(spec, "auto")
+    grid = Grid(paper.SPAN_M, 10)  # coarse: the stiff Radau reference is what costs
+    spec = StructureSpec(grid, Beam(paper.MASS_KG_M, paper.EI_NM2), bridge_zeta=1.0)
+    solver = ExactSolver(assemble(spec), "auto")
     assert solver.method == "expm"
     c = solver.output_matrix(np.array([paper.MIDSPAN_M]))
     short = T[:1500]
+    w = solver.run(nodal_loads(FORCES, V, short, grid.x_nodes), 1e-3, c)
     y, _ = simulate_ivp(
         assemble(spec),
-        lambda t: nodal_loads(FORCES, V, [t], GRID.x_nodes)[:, 0],
+        lambda t: nodal_loads(FORCES, V, [t], grid.x_nodes)[:, 0],
         short,
         c,
         method="Radau",
         rtol=1e-8,
         atol=1e-12,
     )
-    assert np.abs(w[1, :1500] - y[0]).max() <= 1e-3 * np.abs(y).max()
+    assert np.abs(w[0] - y[0]).max() <= 1e-3 * np.abs(y).max()
 
 
 def test_bad_arguments_are_named():

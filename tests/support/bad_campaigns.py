@@ -9,6 +9,7 @@ the same corpus runs on the tiny fixture (tests/support/campaigns.py) and on the
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,8 @@ class Layout:
     axle_loads: str  # the first vehicle's axle-load line, and the same with one axle missing
     one_axle_missing: str
     window_edit: tuple[str, str]  # an edit that leaves the first passage a half window
+    accel_ids: tuple[str, str]  # the first two accelerometers' ids
+    first_nslc: str  # the first accelerometer's channel
 
     @property
     def sidecar(self) -> str:
@@ -57,6 +60,8 @@ TINY = Layout(
     axle_loads="axle_loads_kN = [100, 100]",
     one_axle_missing="axle_loads_kN = [100]",
     window_edit=('train = "t"', 'train = "t"\nstart = 2021-05-12T11:31:05Z'),
+    accel_ids=("A1", "A2"),
+    first_nslc="XX.C1.01.HNZ",
 )
 
 SAMPLE = Layout(
@@ -75,6 +80,8 @@ SAMPLE = Layout(
     axle_loads="axle_loads_kN = [200.0, 200.0, 200.0, 200.0]",
     one_axle_missing="axle_loads_kN = [200.0, 200.0, 200.0]",
     window_edit=('end = "2021-05-12T11:31:18Z"\n', ""),
+    accel_ids=("A11", "A12"),
+    first_nslc="XX.BRC1.01.HNZ",
 )
 
 
@@ -131,6 +138,25 @@ def sidecar(rel: str, key: str, value) -> Break:
     return f
 
 
+def append(text: str, rel: str = "campaign.toml") -> Break:
+    def f(folder: Path) -> None:
+        p = folder / rel
+        p.write_text(p.read_text() + text)
+
+    return f
+
+
+def orphan_file(c: Layout) -> Break:
+    """A second copy of a miniSEED file whose channel no sensor of the manifest names."""
+
+    def f(folder: Path) -> None:
+        mseed = folder / c.mseed
+        shutil.copy(mseed, mseed.with_name("orphan-" + mseed.name))
+        sub(f'nslc = "{c.first_nslc}"', 'nslc = "XX.C7.01.HNZ"')(folder)
+
+    return f
+
+
 def corpus(c: Layout) -> dict[str, tuple[Break, str]]:
     """The cases for a campaign laid out as ``c``: ``{name: (break, expected text)}``."""
     csv_key = f"passages[{c.csv_passage}].laser_files[0]"
@@ -181,4 +207,24 @@ def corpus(c: Layout) -> dict[str, tuple[Break, str]]:
         "mseed_garbage": (write(c.mseed, b"\x01" * 4096), c.mseed),
         "mseed_empty": (write(c.mseed, b""), c.mseed),
         "accel_link_out": (link_out(c.mseed), "have no data"),
+        "laser_path_outside": (
+            sub(f'"{c.csv}"', '"../outside.csv"'),
+            f"{csv_key}: expected a path inside the campaign folder",
+        ),
+        "duplicate_sensor_id": (
+            sub(f'id = "{c.accel_ids[1]}"', f'id = "{c.accel_ids[0]}"'),
+            f"expected ids unique in the campaign, found '{c.accel_ids[0]}' 2 times",
+        ),
+        "sensor_without_data": (
+            append(
+                '\n[[accelerometers]]\nid = "A9"\nnslc = "XX.C9.01.HNZ"\nx_m = 1.0\n'
+                "sensitivity_counts_per_ms2 = 1.0\n"
+            ),
+            "accelerometers ['A9'] have no data",
+        ),
+        "channel_without_sensor": (orphan_file(c), "have no sensor in campaign.toml"),
+        "unknown_bridge_key": (
+            sub("[bridge]\n", "[bridge]\nspan_ft = 3\n"),
+            "bridge.span_ft: expected no such key",
+        ),
     }

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.support.once import built_once
+
 SMALL = ("--passages", "P2", "--sobol-n", "8", "--velocity-step", "40")
 
 
@@ -49,7 +51,19 @@ def run_demo(out: Path, *args: str, timeout: float = 900) -> DemoRun:
     return DemoRun(out, summary, truth, seconds)
 
 
+def _load(out: Path) -> DemoRun:
+    summary = json.loads((out.parent / "summary.json").read_text())
+    truth = json.loads((out / "truth.json").read_text())
+    return DemoRun(out, summary, truth, float((out.parent / "seconds.txt").read_text()))
+
+
+def _build_small(folder: Path) -> None:
+    run = run_demo(folder / "out", *SMALL)
+    (folder / "summary.json").write_text(json.dumps(run.summary))
+    (folder / "seconds.txt").write_text(repr(run.seconds))
+
+
 @pytest.fixture(scope="session")
 def small_demo(tmp_path_factory) -> DemoRun:
-    """The smaller demo, run once per session."""
-    return run_demo(tmp_path_factory.mktemp("demo") / "out", *SMALL)
+    """The smaller demo, run once per test session (shared by the xdist workers)."""
+    return _load(built_once(tmp_path_factory, "small-demo", _build_small) / "out")
