@@ -4,13 +4,12 @@ results end in ``_``)."""
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.cluster.hierarchy as sch
-from threadpoolctl import ThreadpoolController
 
+from pipeline.blas import single_blas_thread
 from pipeline.oma.ssi import (
     OMAError,
     Poles,
@@ -50,11 +49,6 @@ ORDER_STEPS = (20, 30, 40, 60, 80, 120, 160)
 
 def _same_modes(a: list[float], b: list[float], f_tol: float) -> bool:
     return len(a) == len(b) and all(abs(x - y) < f_tol * y for x, y in zip(a, b, strict=True))
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    return ThreadpoolController()
 
 
 def _check_int(name: str, value: object, low: int) -> int:
@@ -156,7 +150,7 @@ class SSICov:
         factorisations of a few hundred rows are faster so on a shared two-core machine, and
         the other core stays free.
         """
-        with _blas_controller().limit(limits=1, user_api="blas"):
+        with single_blas_thread():
             return self._fit(y, fs, delays_s)
 
     def _fit(self, y: np.ndarray, fs: float, delays_s: np.ndarray | None) -> SSICov:

@@ -31,8 +31,8 @@ import scipy.integrate
 import scipy.linalg
 import scipy.signal
 import scipy.sparse
-from threadpoolctl import ThreadpoolController
 
+from pipeline.blas import one_blas_thread
 from pipeline.physics.assembly import System
 from pipeline.physics.modal_form import ModalForm
 from pipeline.physics.sine_basis import from_sine_basis
@@ -40,24 +40,6 @@ from pipeline.physics.trains import Kinks
 
 #: Largest eigenvector condition number the modal form accepts under ``method="auto"``.
 MODAL_COND_LIMIT = 1e8
-
-
-def _one_blas_thread(func):
-    """Run ``func`` with one BLAS thread: for these matrix sizes (tens to hundreds of states)
-    threading costs more than it gains (measured: the TTBI case 42 ms instead of 87 ms on two
-    cores), and it leaves the other core to a parallel caller."""
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            return func(*args, **kwargs)
-
-    return wrapper
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    return ThreadpoolController()
 
 
 def state_matrices(system: System) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +163,7 @@ class ExactSolver:
         Both default to exact (every mode integrated).
     """
 
-    @_one_blas_thread
+    @one_blas_thread
     def __init__(
         self,
         system: System,
@@ -223,7 +205,7 @@ class ExactSolver:
         c = self.system.output_matrix(x_m)
         return np.hstack([c, np.zeros_like(c)])
 
-    @_one_blas_thread
+    @one_blas_thread
     def run(
         self, u: np.ndarray, dt: float, c_out: np.ndarray, kinks: Kinks | None = None
     ) -> np.ndarray:

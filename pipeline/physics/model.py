@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.blas import one_blas_thread
 from pipeline.physics.assembly import Beam, StructureSpec, System, assemble
 from pipeline.physics.effects import (
     Effect,
@@ -399,6 +400,7 @@ class Model:
             w = cls().output(t_rel, w, self._effect_values(cls, v))
         return w
 
+    @one_blas_thread
     def simulate_static(
         self,
         t_s: np.ndarray,
@@ -415,6 +417,7 @@ class Model:
         w = c @ np.linalg.solve(system.K, system.load_matrix() @ u)
         return self._measure(t_rel, w, v)
 
+    @one_blas_thread
     def simulate(
         self,
         t_s: np.ndarray,
