@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from pipeline.calibration.fit import Calibration, calibrate
 from pipeline.diagnosis import Diagnosis, diagnose
+from pipeline.diagnosis.diagnose import effects_of, with_effects
 from pipeline.physics.model import Model
 from pipeline.synth.campaign import PassageSpec
 from tests.support.synthetic import fit_model, noisy_record, truth_passage
@@ -31,7 +32,7 @@ def record_for(passage: PassageSpec, seed: int = 0):
 
 
 def loop(passage: PassageSpec, rec, start_effects=(), rounds: int = 3) -> list[Round]:
-    """Diagnose from ``start_effects`` and add each verdict's effect until none/unexplained."""
+    """Diagnose from ``start_effects`` and add each verdict's effects until none/unexplained."""
     model = fit_model(passage, list(start_effects), rec)
     cal = calibrate(model, rec, identify=False)
     out = []
@@ -40,7 +41,7 @@ def loop(passage: PassageSpec, rec, start_effects=(), rounds: int = 3) -> list[R
         out.append(Round(model, cal, d))
         if d.verdict in ("none", "unexplained"):
             break
-        model = model.with_effect(d.verdict)
+        model = with_effects(model, effects_of(d.verdict))  # one effect, or a pair
         start = dict(d.best_refit.values) if d.best_refit is not None else cal.values
         cal = calibrate(model, rec, identify=False, start_values=start)
     return out
