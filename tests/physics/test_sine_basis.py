@@ -29,7 +29,9 @@ def test_sine_basis_equals_the_dense_eigen_decomposition():
     fast = from_sine_basis(system)
     dense = ModalForm.from_state(*state_matrices(system))
     assert fast is not None
-    np.testing.assert_allclose(np.sort_complex(fast.lam), np.sort_complex(dense.lam), rtol=1e-9)
+    # the dense QR eigen solver's round-off on the slowest modes, computed from a state matrix
+    # of norm 2e10: up to 1.0e-9 of |lam| measured (7.6e-10 with two BLAS threads)
+    np.testing.assert_allclose(np.sort_complex(fast.lam), np.sort_complex(dense.lam), rtol=1e-8)
     # the same response: run both through the solver machinery
     t = np.arange(0, 8, 1e-3)
     y_fast = m.simulate(t, {"base.t_entry_s": 0.5})[0]
