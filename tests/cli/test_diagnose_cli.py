@@ -6,6 +6,7 @@ contract-checked and ranked with the built-in ones, and so is one from an instal
 
 import json
 import os
+import shutil
 
 import pytest
 
@@ -161,9 +162,40 @@ def test_diagnose_add_calibrate_ledger(campaign):
     assert Store(store).read("diagnoses").num_rows == 2
 
 
-@pytest.mark.slow
-def test_bad_effect_and_duplicates_are_refused(campaign):
-    _, _, model = campaign
+def test_the_loop_through_the_commands_on_the_demo_store(small_demo, tmp_path):
+    """The fast version of the test above: the small demo's store (built once per session),
+    its unknown-weight passage P2 and its base model, round by round through the commands."""
+    store = tmp_path / "store"
+    shutil.copytree(small_demo.store, store, symlinks=True)
+    base = tmp_path / "base.toml"
+    shutil.copy(small_demo.out / "models" / "base.toml", base)
+    where = ("demo-span", "--passage", "P2", "--store", str(store), "--json")
+    r = run("diagnose", *where, "--model", str(base), "--no-time-stepping")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["verdict"] == "bridge_damping" and d["error"] > 1.5 * d["noise_floor"]
+    r = run("model", "add", str(base), d["verdict"], "--json")
+    assert r.returncode == 0, r.stderr
+    added = json.loads(r.stdout)
+    assert added["parent"] == d["model_version"]
+    r = run("calibrate", *where, "--model", added["model"])
+    assert r.returncode == 0, r.stderr
+    cal = json.loads(r.stdout)
+    assert cal["error"] < 1.5 * cal["noise_floor"]
+    r = run("ledger", "demo-span", "--store", str(store), "--json")
+    assert r.returncode == 0, r.stderr
+    rows = {x["model_version"]: x for x in json.loads(r.stdout)["rows"] if x["passage"] == "P2"}
+    child = rows[added["model_version"]]
+    assert child["parent"] == d["model_version"]
+    assert child["error"] < rows[d["model_version"]]["error"] / 2
+    r = run("diagnose", *where, "--model", added["model"], "--no-time-stepping")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["verdict"] == "none"
+
+
+def test_bad_effect_and_duplicates_are_refused(tmp_path):
+    model = tmp_path / "base.toml"
+    model.write_text('name = "base"\n[effects.bridge_damping]\n')
     r = run("model", "add", str(model), "sensor_drfit")
     assert r.returncode == 2 and "sensor_drift" in r.stderr
     r = run("model", "add", str(model), "bridge_damping")
