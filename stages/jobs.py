@@ -22,7 +22,13 @@ from pipeline.report.figures import plot_calibration
 from pipeline.signal.passage import PassageRecord, passage_record
 from schemas.tables import RESULTS
 from storage.delta import Store
-from storage.raw import NotInStore, campaign_manifest, code_version, latest_ingest
+from storage.raw import (
+    NotInStore,
+    campaign_manifest,
+    code_version,
+    latest_ingest,
+    latest_samples,
+)
 
 
 def beam_EI(store: Store, campaign: str, manifest) -> float:
@@ -51,10 +57,7 @@ def find_passage(manifest, campaign: str, passage_id: str):
 def read_record(store: Store, campaign: str, manifest, passage) -> PassageRecord:
     """The passage record from the store's laser table."""
     lasers = {x.id: x for x in manifest.lasers}
-    t = store.read(
-        "laser",
-        filters=(pc.field("campaign") == campaign) & pc.field("source").isin(passage.laser_files),
-    )
+    t = latest_samples(store, "laser", campaign, pc.field("source").isin(passage.laser_files))
     if t.num_rows == 0:
         raise NotInStore(f"passage {passage.id!r} has no laser samples in the store")
     t = t.sort_by([("sensor_id", "ascending"), ("t_ns", "ascending")])

@@ -127,7 +127,7 @@ def _ingest_runs(store: Store, campaign: str) -> list[dict]:
     ]
 
 
-def _latest_samples(store: Store, kind: str, campaign: str, *more) -> pa.Table:
+def latest_samples(store: Store, kind: str, campaign: str, *more) -> pa.Table:
     """A campaign's samples of its latest committed ingest (``more``: further filters)."""
     import pyarrow.compute as pc
 
@@ -143,7 +143,7 @@ def read_stream(store: Store, kind: str, campaign: str, sensor_id: str) -> dict[
     """A stream back as arrays (``t_ns``, ``raw``, ``value``, ``status``), in time order."""
     import pyarrow.compute as pc
 
-    t = _latest_samples(store, kind, campaign, pc.field("sensor_id") == sensor_id)
+    t = latest_samples(store, kind, campaign, pc.field("sensor_id") == sensor_id)
     if t.num_rows == 0:
         raise KeyError(f"no {kind} samples for sensor {sensor_id!r} of campaign {campaign!r}")
     t = t.sort_by("t_ns")
@@ -187,7 +187,7 @@ def accel_records(
     samples are dropped from the early ones; ``delays_s`` is what is left (the sub-sample chain
     offset, never snapped).
     """
-    t = _latest_samples(store, "accel", campaign)
+    t = latest_samples(store, "accel", campaign)
     if t.num_rows == 0:
         raise NotInStore(f"campaign {campaign!r} has no accelerometer samples in {store.root}")
     t = t.sort_by([("sensor_id", "ascending"), ("t_ns", "ascending")])

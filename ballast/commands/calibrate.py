@@ -10,26 +10,16 @@ simulated / residual figure of each passage.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
-
-from ballast.commands.passages import (
-    find_passage,
-    latest_calibration,
-    passage_case,
-)
 from ballast.output import InputError, add_store_argument, emit_json
-from pipeline.ingest.records import datetime_ns
-from pipeline.physics.model_file import load_model_version
 from stages.passages import (
     CalibrationSettings,
     calibrate_passage,
     calibrate_passages_jointly,
     open_passage,
 )
+from stages.simulate import simulate_passage
 from storage.delta import Store
 from storage.raw import campaign_manifest
 
@@ -107,40 +97,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Simulate a passage with a model version; aligned to the record when it was calibrated."""
-    import pyarrow.parquet as pq
-
-    store = Store(args.store)
-    manifest = campaign_manifest(store, args.campaign)  # NotInStore: exit 2
-    p = find_passage(manifest, args.campaign, args.passage)
-    version = load_model_version(args.model)
-    x_out = tuple(sorted({x.x_m for x in manifest.lasers}))
-    case = passage_case(store, args.campaign, manifest, p, x_out)
-    model = version.build(case)
-    values = latest_calibration(store, args.campaign, args.passage, version) or {}
-    aligned = bool(values)
-    duration = (datetime_ns(p.end) - datetime_ns(p.start)) / 1e9 if p.start else 15.0
-    t_record = np.arange(round(duration * 1000)) / 1000.0
-    w = model.simulate(t_record, values)
-    t_s = t_record - model.values(values)["base.t_entry_s"]
-    columns = {"t_s": t_s}
-    for x in manifest.lasers:
-        columns[f"w_m_{x.id}"] = w[x_out.index(x.x_m)]
-    table = pa.table(columns)
-    table = table.replace_schema_metadata(
-        {
-            "model_version": version.version_id,
-            "passage": args.passage,
-            "campaign": args.campaign,
-            "aligned_to_record": str(aligned),
-            "values": json.dumps(model.values(values)),
-        }
-    )
-    out = Path(args.out)
-    tmp = out.with_name(f".{out.name}.tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(out)
+    sim = simulate_passage(Store(args.store), args.campaign, args.passage, args.model)
+    out = sim.write(Path(args.out))
     print(
-        f"{out}: {len(t_s)} samples at {', '.join(x.id for x in manifest.lasers)}; "
-        f"{'aligned to the calibrated record' if aligned else 'not calibrated: t_entry at 0'}"
+        f"{out}: {sim.table.num_rows} samples at {', '.join(sim.lasers)}; "
+        f"{'aligned to the calibrated record' if sim.aligned else 'not calibrated: t_entry at 0'}"
     )
     return 0
