@@ -116,8 +116,9 @@ def ingest(
         lines = "\n".join(f"  - {f.stream}: {f.check}: {f.message}" for f in errors)
         raise StageInputError(f"{folder}: {len(errors)} QA error(s) (strict_qa):\n{lines}")
     # the archive first (a new file named by the input hash, renamed into place when whole):
-    # a failure there (encoder, full disk) leaves every table as it was; the tables then, the
-    # ``runs`` row ("completed") last, so a run without it is re-done by the next ingest
+    # a failure there (encoder, full disk) leaves every table as it was; then the samples beside
+    # the previous ingest's, the ``runs`` row ("completed") that commits the run, and the
+    # previous samples pruned (storage/raw.py::write_campaign)
     archive, wrote_archive = write_archive(store.files_root, campaign)
     outcome = write_campaign(store, campaign, run_id=run_id)
     changed = []
