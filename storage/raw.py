@@ -98,9 +98,7 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
         row = _run_row(campaign, run_id, now)
         outcome.written["runs"] = store.merge("runs", pa.table(row, schema=RESULTS["runs"]))
     for kind, table in tables.items():
-        keep = campaign.input_hash if table.num_columns else None
-        if store.prune_campaign(kind, campaign.id, keep):
-            outcome.written.setdefault(kind, 0)
+        store.prune_campaign(kind, campaign.id, campaign.input_hash if table.num_columns else None)
     return outcome
 
 
