@@ -159,6 +159,9 @@ def diagnose_passage(
     if cal is None:
         notes.append("not calibrated yet: calibrated now (calibrations and ledger rows written)")
         cal, _ = calibrate_passage(job, CalibrationSettings(seed=settings.seed, identify=False))
+    evidence = structure_evidence(job.store, job.campaign, job.manifest)
+    if evidence:
+        notes.append(f"the structure's evidence starts these candidates' refits: {evidence}")
     d = diagnose(
         job.model,
         job.record,
@@ -166,11 +169,34 @@ def diagnose_passage(
         n_refit=settings.n_refit,
         seed=settings.seed,
         time_varying=settings.time_varying,
+        evidence=evidence,
     )
     figure = diagnosis_figure(job, d, cal.simulated_m)
     return PassageDiagnosis(
         diagnosis=d, calibration=cal, entry=write_diagnosis(job, d), figure=figure, notes=notes
     )
+
+
+def structure_evidence(store: Store, campaign: str, manifest) -> dict[str, dict[str, float]]:
+    """What the campaign's ambient modes say about the supports, as start values of the
+    support effects' refits in a diagnosis: beam updating's supports finding
+    (:func:`stages.beam.update_beam_from_modes`, :class:`pipeline.updating.supports.SupportFit`)
+    recomputed from the latest identified modes, ``{kind: {"kind.param": value, "base.EI_Nm2":
+    EI}}``; empty when the campaign has no modes or its supports look pinned."""
+    from stages.beam import ModeMismatch, update_beam_from_modes
+    from storage.results import identified_bending
+
+    try:
+        _, bending = identified_bending(store, campaign)
+        stage = update_beam_from_modes(manifest, bending, campaign)
+    except (NotInStore, ModeMismatch):
+        return {}
+    out: dict[str, dict[str, float]] = {}
+    for fit in stage.supports.fits:
+        out.setdefault(
+            fit.kind, {f"{fit.kind}.{fit.param}": float(fit.value), "base.EI_Nm2": fit.EI_Nm2}
+        )
+    return out
 
 
 def diagnosis_figure(job: PassageJob, d: Diagnosis, simulated_m) -> Path:

@@ -30,6 +30,7 @@ from stages.ingest import ingest as ingest_stage
 from stages.jobs import PassageJob
 from stages.loop import write_atomic, write_rounds
 from stages.modes import OmaSettings, identify
+from stages.passages import structure_evidence
 from stages.report import ReportSettings, write_report
 from stages.sensitivity import SensitivitySettings, sensitivity
 from storage.delta import Store
@@ -64,7 +65,9 @@ def _cpu() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def _passage_loop(version, case, record, *, models: Path, seed: int) -> list[Round]:
+def _passage_loop(
+    version, case, record, *, models: Path, seed: int, evidence: dict | None = None
+) -> list[Round]:
     """One passage's loop from the base model (in a worker process)."""
     return diagnose_until_done(
         version,
@@ -73,6 +76,7 @@ def _passage_loop(version, case, record, *, models: Path, seed: int) -> list[Rou
         child_path=partial(_child_path, models),
         seed=seed,
         time_varying=False,
+        evidence=evidence,
     )
 
 
@@ -98,7 +102,9 @@ class _Clock:
 
 def _run_loops(jobs: list[PassageJob], models: Path, seed: int, workers: int | None) -> list:
     """Every passage's loop from the base model, the passages in worker processes."""
-    loop = partial(_passage_loop, models=models, seed=seed)
+    first = jobs[0] if jobs else None
+    evidence = structure_evidence(first.store, first.campaign, first.manifest) if first else {}
+    loop = partial(_passage_loop, models=models, seed=seed, evidence=evidence)
     with (
         progress_bar(len(jobs), "passages: diagnose, add, calibrate") as bar,
         ProcessPoolExecutor(max_workers=min(len(jobs), workers or os.cpu_count() or 1)) as pool,

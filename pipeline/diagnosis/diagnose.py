@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,6 +12,7 @@ import scipy.stats
 
 from pipeline.calibration.fit import Calibration, calibrate
 from pipeline.calibration.profile import profile_start
+from pipeline.diagnosis.held import is_parameter, refit_held, scan_held
 from pipeline.diagnosis.ranking import Candidate, scan
 from pipeline.diagnosis.residual import (
     Band,
@@ -127,13 +129,22 @@ def _may_be_practical(cand: Candidate, calibration: Calibration) -> bool:
 
 
 def _profiled(effect: str) -> bool:
+    if is_parameter(effect):
+        return False
     return any(p.profile_step > 0 for p in get_effect(effect).params)
+
+
+def _time_varying(effect: str) -> bool:
+    return not is_parameter(effect) and get_effect(effect).time_varying
 
 
 def effects_of(verdict: str) -> tuple[str, ...]:
     """The effects a verdict names: one, or a pair written ``"a+b"`` (empty for ``none`` and
-    ``unexplained``)."""
-    return () if verdict in ("none", "unexplained") else tuple(verdict.split("+"))
+    ``unexplained``, and for a held parameter the record disputes, ``base.EI_Nm2``:
+    :mod:`pipeline.diagnosis.held`)."""
+    if verdict in ("none", "unexplained"):
+        return ()
+    return tuple(name for name in verdict.split("+") if not is_parameter(name))
 
 
 def with_effects(model: Model, effects: tuple[str, ...]) -> Model:
@@ -253,6 +264,8 @@ class _Judge:
 def _own(values: dict[str, float], verdict: str) -> dict[str, float]:
     """The values of the verdict's own parameters: keyed by parameter name for one effect, by
     ``effect.parameter`` for a pair."""
+    if is_parameter(verdict):
+        return {verdict: values[verdict]} if verdict in values else {}
     effects = effects_of(verdict)
     mine = {k: v for k, v in values.items() if k.split(".", 1)[0] in effects}
     if len(effects) == 1:
@@ -273,10 +286,40 @@ def _local(child: Model, record: PassageRecord, start, seed: int) -> Calibration
     )
 
 
-def _refit(model: Model, effect: str, record, values, seed: int) -> Calibration:
-    """The local refit with ``effect`` added, from the parent's optimum."""
+def _refit(
+    model: Model, effect: str, record, values, seed: int, evidence: Mapping | None = None
+) -> Calibration:
+    """The local refit with ``effect`` added, from the parent's optimum, and also from the
+    structure's own evidence for it where there is some (:func:`evidence_start`); the better."""
     child = model.with_effect(effect)
-    return _local(child, record, nested_start(child, effect, values), seed)
+    start = nested_start(child, effect, values)
+    best = _local(child, record, start, seed)
+    other = evidence_start(child, effect, start, evidence)
+    if other is not None:
+        alt = _local(child, record, other, seed)
+        if alt.error < best.error:
+            alt.notes.append(f"started from the structure's evidence: {evidence[effect]}")
+            best = alt
+    return best
+
+
+def evidence_start(
+    child: Model, effect: str, start: dict[str, float], evidence: Mapping | None
+) -> dict[str, float] | None:
+    """``start`` with the structure's evidence for ``effect`` applied (e.g. beam updating's
+    beam on elastic bearings: its compliance and EI), only to keys the child fits and within
+    their bounds; None when there is no such evidence."""
+    given = (evidence or {}).get(effect)
+    if not given:
+        return None
+    settings = {p.key: p for p in child.parameters}
+    out = dict(start)
+    for key, value in given.items():
+        s = settings.get(key)
+        if s is None or not s.fit or not s.bounds[0] <= value <= s.bounds[1]:
+            continue
+        out[key] = float(value)
+    return out if out != start else None
 
 
 def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
@@ -288,7 +331,10 @@ def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
     fixed = [
         c
         for c in candidates
-        if c.p_value < REFIT_P and c.dof > 0 and not get_effect(c.effect).time_varying
+        if c.p_value < REFIT_P
+        and c.dof > 0
+        and not is_parameter(c.effect)
+        and not _time_varying(c.effect)
     ]
     by_score = sorted(fixed, key=lambda c: -c.score)[:PAIR_POOL]
     refitted = [c for c in fixed if math.isfinite(c.refit_error)]
@@ -358,8 +404,15 @@ def _reason(judge: _Judge, windows, bands) -> tuple[str, str]:
     if judge.best is not None:
         cand = judge.best[1]
         together = " together (neither alone reaches the noise)" if "+" in cand.effect else ""
+        what = f"adding {' and '.join(effects_of(cand.effect))}{together}"
+        if is_parameter(cand.effect):
+            held = cal.values.get(cand.effect, float("nan"))
+            what = (
+                f"the record disputes the held {cand.effect} = {held:.5g}: freed, it goes to "
+                f"{cand.params.get(cand.effect, float('nan')):.5g}, which"
+            )
         return cand.effect, (
-            f"adding {' and '.join(effects_of(cand.effect))}{together} lowers the error from "
+            f"{what} lowers the error from "
             f"{cal.error:.4g} to {cand.refit_error:.4g} (noise floor {cal.noise_floor:.4g}); "
             f"likelihood ratio p = {cand.refit_p_value:.2g} against {judge.alpha / judge.m:.2g} "
             f"({judge.alpha:g} over {judge.m} candidates), BIC drop {cand.bic_drop:.1f}"
@@ -381,6 +434,14 @@ def _reason(judge: _Judge, windows, bands) -> tuple[str, str]:
     )
 
 
+def _refit_one(model, cand: Candidate, record, calibration: Calibration, seed, evidence):
+    """A candidate's local refit: an absent effect added, or a held parameter freed."""
+    values = dict(calibration.values)
+    if is_parameter(cand.effect):
+        return refit_held(model, cand.effect, record, values, calibration.fitted, seed)
+    return _refit(model, cand.effect, record, values, seed, evidence)
+
+
 def _refit_candidates(
     model: Model,
     record: PassageRecord,
@@ -389,6 +450,7 @@ def _refit_candidates(
     judge: _Judge,
     n_refit: int,
     seed: int,
+    evidence: Mapping | None = None,
 ) -> list[Candidate]:
     """Refit the promising candidates (time-invariant first, a time-stepping one last, pairs
     when no single effect reaches the noise) and judge each; returns the pairs tried."""
@@ -400,19 +462,19 @@ def _refit_candidates(
     else:
         # near the noise the steps are small and the linearised one predicts the refit
         promising = [c for c in promising if _may_be_practical(c, calibration)]
-    varying = [c for c in promising if get_effect(c.effect).time_varying]
-    fixed = [c for c in promising if not get_effect(c.effect).time_varying]
+    varying = [c for c in promising if _time_varying(c.effect)]
+    fixed = [c for c in promising if not _time_varying(c.effect)]
     # a multimodal effect's linearised score says little about what its refit will find
     chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
     for cand in chosen:
-        judge(cand, _refit(model, cand.effect, record, values, seed))
+        judge(cand, _refit_one(model, cand, record, calibration, seed, evidence))
     if far and not judge.complete:
         # a local refit can stop in another basin of a multimodal parameter (the speed), and
         # a pair is searched only once the singles have had their global refit; the best
         # few are refitted globally too when none is significant (EI's basins)
         profiled = [c for c in chosen if _profiled(c.effect)]
-        others = [c for c in chosen if c not in profiled][:GLOBAL_RETRIES]
-        retry = profiled + (others if judge.best is None else [])
+        others = [c for c in chosen if c not in profiled and not is_parameter(c.effect)]
+        retry = profiled + (others[:GLOBAL_RETRIES] if judge.best is None else [])
         for cand in retry:
             wide = global_refit(model, cand.effect, record, values, seed)
             if wide.error < cand.refit_error:
@@ -438,6 +500,7 @@ def diagnose(
     alpha: float = ALPHA,
     seed: int = 0,
     time_varying: bool = True,
+    evidence: Mapping[str, Mapping[str, float]] | None = None,
 ) -> Diagnosis:
     """Residual windows and bands, the ranking of absent effects, and the verdict.
 
@@ -456,6 +519,12 @@ def diagnose(
     time_varying : bool
         Consider the time-stepping effects (``train_mass``, ``vehicle_suspension``) as
         candidates; their sensitivities cost seconds and a refit a minute.
+    evidence : mapping, optional
+        What the structure's own records say, by effect: start values of its refit
+        (``{"elastic_bearings": {"elastic_bearings.compliance_m_N": ..., "base.EI_Nm2":
+        ...}}``, from beam updating's supports finding: ``stages.passages.structure_evidence``);
+        the candidate is refitted from the parent's optimum and from there, and keeps the
+        better.
 
     Returns
     -------
@@ -486,8 +555,12 @@ def diagnose(
     candidates = scan(
         model, record, values, calibration.fitted, residual, whiten, notes, time_varying
     )
+    candidates += scan_held(model, record, values, calibration.fitted, residual, whiten)
+    candidates.sort(key=lambda c: (c.p_value, c.expected_error))
     judge = _Judge(record, calibration, whiten, m=max(len(candidates), 1), alpha=alpha)
-    pairs = _refit_candidates(model, record, calibration, candidates, judge, n_refit, seed)
+    pairs = _refit_candidates(
+        model, record, calibration, candidates, judge, n_refit, seed, evidence
+    )
     refitted = [c for c in candidates + pairs if math.isfinite(c.bic_drop)]
     rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
     verdict, reason = _reason(judge, windows, bands)

@@ -12,14 +12,14 @@ import json
 import math
 import os
 import tomllib
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from pipeline.calibration.fit import Calibration, calibrate
 from pipeline.diagnosis.diagnose import Diagnosis, diagnose
 from pipeline.physics.effects import EffectError, get_effect
-from pipeline.physics.model import BridgeCase, Model
+from pipeline.physics.model import BASE_FIT_DEFAULTS, BridgeCase, Model
 from pipeline.physics.model_file import ModelVersion, resolve
 from pipeline.signal.passage import PassageRecord
 from schemas.model_spec import ModelFileError, ModelSpec, parse_model_spec
@@ -69,8 +69,63 @@ def add_effect(parent: ModelVersion, effect: str, out_path: str | Path) -> tuple
         For an unknown effect or one the parent already has.
     """
     where = parent.spec.path or "<model>"
-    added = []
-    for name in effect.split("+"):
+    added, freed = _parse_addition(parent, effect, where)
+    spec = parent.spec
+    out_path = Path(out_path)
+    parent_dir = spec.path.parent if spec.path is not None else Path.cwd()
+    rel = os.path.relpath(parent_dir.resolve(), out_path.parent.resolve())
+    stem = spec.name or (spec.path.stem if spec.path is not None else "model")
+    names = [cls.name for cls in added] + [f"free:{k}" for k in freed]
+    lines = [
+        f"name = {_toml_value(stem + ''.join('+' + n for n in names))}",
+        f"parent = {_toml_value(parent.version_id)}",
+    ]
+    if spec.dx_m is not None:
+        lines.append(f"dx_m = {_toml_value(spec.dx_m)}")
+    if spec.plugins:
+        lines.append(f"plugins = {_toml_value([str(Path(rel) / p) for p in spec.plugins])}")
+    base = dict(spec.base or {})
+    freed_base = [k.split(".", 1)[1] for k in freed if k.startswith("base.")]
+    if base or freed_base:
+        lines.append("[base]")
+        for k, e in base.items():
+            fields = {"value": e.value, "fit": e.fit or k in freed_base, "bounds": e.bounds}
+            kept = ", ".join(
+                f"{n} = {_toml_value(list(x) if n == 'bounds' else x)}"
+                for n, x in fields.items()
+                if x is not None
+            )
+            lines.append(f"{k} = {{ {kept} }}")
+        lines.extend(f"{k} = {{ fit = true }}" for k in freed_base if k not in base)
+    for c, settings in parent.effects:
+        lines.append(f"[effects.{c.name}]")
+        for k, s in settings.items():
+            entry = replace(s, fit=True) if f"{c.name}.{k}" in freed else s
+            lines.append(f"{k} = {_entry(entry)}")
+    for cls in added:
+        lines.append(f"[effects.{cls.name}]")
+        for p in cls.params:
+            lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
+    text = "\n".join(lines) + "\n"
+    return version_from_text(text, out_path), text
+
+
+def _parse_addition(parent: ModelVersion, verdict: str, where) -> tuple[list, list[str]]:
+    """The effects a verdict adds and the held parameters it frees (keys with a dot,
+    :mod:`pipeline.diagnosis.held`); a clear error for an unknown effect, one the parent
+    already has, or a parameter the parent does not hold."""
+    added, freed = [], []
+    held = _fit_flags(parent)
+    for name in verdict.split("+"):
+        if "." in name:
+            if name not in held:
+                raise ModelFileError(
+                    f"{where}: cannot free {name!r}: the model has no such parameter"
+                )
+            if held[name]:
+                raise ModelFileError(f"{where}: {name!r} is already fitted")
+            freed.append(name)
+            continue
         try:
             cls = get_effect(name)
         except EffectError as exc:
@@ -78,38 +133,20 @@ def add_effect(parent: ModelVersion, effect: str, out_path: str | Path) -> tuple
         if any(c.name == cls.name for c, _ in parent.effects) or cls in added:
             raise ModelFileError(f"{where}: the model already has {cls.name!r}")
         added.append(cls)
-    spec = parent.spec
-    out_path = Path(out_path)
-    parent_dir = spec.path.parent if spec.path is not None else Path.cwd()
-    rel = os.path.relpath(parent_dir.resolve(), out_path.parent.resolve())
-    stem = spec.name or (spec.path.stem if spec.path is not None else "model")
-    lines = [
-        f"name = {_toml_value(stem + ''.join('+' + cls.name for cls in added))}",
-        f"parent = {_toml_value(parent.version_id)}",
-    ]
-    if spec.dx_m is not None:
-        lines.append(f"dx_m = {_toml_value(spec.dx_m)}")
-    if spec.plugins:
-        lines.append(f"plugins = {_toml_value([str(Path(rel) / p) for p in spec.plugins])}")
-    if spec.base:
-        lines.append("[base]")
-        for k, e in spec.base.items():
-            fields = {"value": e.value, "fit": e.fit, "bounds": e.bounds}
-            kept = ", ".join(
-                f"{n} = {_toml_value(list(x) if n == 'bounds' else x)}"
-                for n, x in fields.items()
-                if x is not None
-            )
-            lines.append(f"{k} = {{ {kept} }}")
-    for c, settings in parent.effects:
-        lines.append(f"[effects.{c.name}]")
-        lines.extend(f"{k} = {_entry(s)}" for k, s in settings.items())
-    for cls in added:
-        lines.append(f"[effects.{cls.name}]")
-        for p in cls.params:
-            lines.append(f"{p.name} = {{ value = {_toml_value(p.default)}, fit = true }}")
-    text = "\n".join(lines) + "\n"
-    return version_from_text(text, out_path), text
+    return added, freed
+
+
+def _fit_flags(version: ModelVersion) -> dict[str, bool]:
+    """Whether each parameter of a version is fitted, by key (the base's from the file, else
+    :data:`pipeline.physics.model.BASE_FIT_DEFAULTS`)."""
+    base = version.spec.base or {}
+    flags = {
+        f"base.{k}": bool(base[k].fit) if k in base and base[k].fit is not None else default
+        for k, default in BASE_FIT_DEFAULTS.items()
+    }
+    for cls, settings in version.effects:
+        flags.update({f"{cls.name}.{k}": bool(s.fit) for k, s in settings.items()})
+    return flags
 
 
 def version_from_text(text: str, path: str | Path) -> ModelVersion:
@@ -148,6 +185,7 @@ def diagnose_until_done(
     identify: bool = True,
     time_varying: bool = True,
     progress: Callable[[str], None] | None = None,
+    evidence: Mapping[str, Mapping[str, float]] | None = None,
 ) -> list[Round]:
     """Diagnose, add the verdict's effect, calibrate, until ``none`` or ``unexplained``.
 
@@ -176,6 +214,9 @@ def diagnose_until_done(
         Consider the time-stepping effects as candidates (their refits cost a minute each).
     progress : callable, optional
         Called with a short description before each stage.
+    evidence : mapping, optional
+        The structure's own evidence by effect, passed to every diagnosis
+        (:func:`pipeline.diagnosis.diagnose.diagnose`).
 
     Returns
     -------
@@ -191,7 +232,9 @@ def diagnose_until_done(
     text = None
     for i in range(max_rounds):
         say(f"diagnose {version.name or version.version_id}")
-        d = diagnose(model, record, calibration, seed=seed, time_varying=time_varying)
+        d = diagnose(
+            model, record, calibration, seed=seed, time_varying=time_varying, evidence=evidence
+        )
         rounds.append(Round(version, model, calibration, d, text))
         if d.verdict in FINAL or i == max_rounds - 1:
             break
