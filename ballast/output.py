@@ -3,6 +3,7 @@ on stderr."""
 
 from __future__ import annotations
 
+import argparse
 import errno
 import json
 import math
@@ -154,3 +155,14 @@ def write_crash_log(command: str, argv: Sequence[str]) -> Path | str:
         with os.fdopen(fd, "w") as f:
             f.write(text)
         return name
+
+
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: an integer of at least 1 (argparse names the option and exits 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value

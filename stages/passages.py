@@ -127,11 +127,14 @@ class DiagnosisSettings:
         Seed of the refits.
     time_varying : bool
         Consider the time-stepping effects.
+    workers : int
+        Processes the refits are spread over (1: in this process).
     """
 
     n_refit: int = 6
     seed: int = 0
     time_varying: bool = True
+    workers: int = 1
 
 
 @dataclass
@@ -170,6 +173,7 @@ def diagnose_passage(
         seed=settings.seed,
         time_varying=settings.time_varying,
         evidence=evidence,
+        workers=settings.workers,
     )
     figure = diagnosis_figure(job, d, cal.simulated_m)
     return PassageDiagnosis(

@@ -7,7 +7,8 @@ import argparse
 import math
 from pathlib import Path
 
-from ballast.output import InputError, add_store_argument, emit_json
+from ballast.output import InputError, add_store_argument, emit_json, positive_int
+from pipeline.calibration.parallel import default_workers
 from pipeline.diagnosis.loop import add_effect
 from pipeline.physics.model_file import load_model_version
 from pipeline.report.figures import plot_ledger
@@ -19,7 +20,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     """Diagnose one passage under one model version (calibrating it first if needed)."""
     store = Store(args.store)
     job = open_passage(store, args.campaign, args.passage, args.model)
-    result = diagnose_passage(job, DiagnosisSettings(time_varying=not args.no_time_stepping))
+    settings = DiagnosisSettings(time_varying=not args.no_time_stepping, workers=args.workers)
+    result = diagnose_passage(job, settings)
     d, cal, figure = result.diagnosis, result.calibration, result.figure
     out = {
         "passage": job.passage.id,
@@ -130,6 +132,12 @@ def add_parsers(sub: argparse._SubParsersAction, model_sub: argparse._SubParsers
         help="leave train_mass and vehicle_suspension out of the candidates (a refit costs "
         "a minute each)",
     )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=default_workers(),
+        help="processes the refits are spread over (default: the CPUs, here %(default)s)",
+    )
     add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_diagnose)
@@ -140,7 +148,11 @@ def add_parsers(sub: argparse._SubParsersAction, model_sub: argparse._SubParsers
     p.set_defaults(func=cmd_ledger)
     a = model_sub.add_parser("add", help="write the next model version with one more effect")
     a.add_argument("model", type=Path, help="MODEL.toml")
-    a.add_argument("effect", help="effect name (ballast effects lists them)")
+    a.add_argument(
+        "effect",
+        help="effect name (ballast effects lists them), a pair 'a+b', or a held parameter "
+        "to free (base.EI_Nm2)",
+    )
     a.add_argument("--out", type=Path, help="NEW.toml (default: MODEL+EFFECT.toml beside it)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_model_add)

@@ -56,3 +56,32 @@ def map_rows(
             if progress:
                 progress(len(p))
     return np.concatenate(results)
+
+
+_CALLS: list[Callable[[], object]] = []
+
+
+def _call(i: int) -> object:
+    return _CALLS[i]()
+
+
+def map_calls(calls: list[Callable[[], object]], workers: int = 1) -> list:
+    """``[call() for call in calls]`` on up to ``workers`` forked processes, results in order.
+
+    The calls are inherited by the forked workers, not pickled (a refit's closure over its
+    model need not pickle); only the results travel back.  Runs in this process when
+    ``workers`` is 1, when there is one call, where ``fork`` is unavailable, or inside a daemonic
+    process (which may not have children).
+    """
+    global _CALLS
+    workers = min(int(workers), len(calls))
+    daemonic = multiprocessing.current_process().daemon
+    if workers <= 1 or daemonic or "fork" not in multiprocessing.get_all_start_methods():
+        return [call() for call in calls]
+    _CALLS = list(calls)
+    try:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            return list(pool.map(_call, range(len(calls))))
+    finally:
+        _CALLS = []

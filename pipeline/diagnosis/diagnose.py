@@ -6,11 +6,13 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 import scipy.stats
 
 from pipeline.calibration.fit import Calibration, calibrate
+from pipeline.calibration.parallel import map_calls
 from pipeline.calibration.profile import profile_start
 from pipeline.diagnosis.held import is_parameter, refit_held, scan_held
 from pipeline.diagnosis.ranking import Candidate, scan
@@ -371,27 +373,33 @@ def _refit_pairs(
     candidates: list[Candidate],
     judge: _Judge,
     seed: int,
+    workers: int = 1,
 ) -> list[Candidate]:
     """Refit the pool's pairs: locally from the members' single refits first (cheap, and
     enough where each member alone found its own value), then globally, each pair, when no
     local one has brought the record within COMPLETE_RATIO."""
     by_name = {c.effect: c for c in candidates}
-    pairs = []
+    pairs, calls = [], []
     for a, b in _pairs(model, pair_pool(candidates)):
-        cand = Candidate(
-            effect=f"{a}+{b}",
-            score=float("nan"),
-            p_value=float("nan"),
-            dof=sum(len(get_effect(e).params) for e in (a, b)),
-            expected_error=float("nan"),
+        pairs.append(
+            Candidate(
+                effect=f"{a}+{b}",
+                score=float("nan"),
+                p_value=float("nan"),
+                dof=sum(len(get_effect(e).params) for e in (a, b)),
+                expected_error=float("nan"),
+            )
         )
         child = with_effects(model, (a, b))
         start = _pair_start(child, [by_name[a], by_name[b]], values)
-        judge.pair(cand, _local(child, record, start, seed))
-        pairs.append(cand)
+        calls.append(partial(_local, child, record, start, seed))
+    for cand, refit in zip(pairs, map_calls(calls, workers), strict=True):
+        judge.pair(cand, refit)
     if not judge.complete:
-        for cand in pairs:
-            wide = global_refit(model, effects_of(cand.effect), record, values, seed)
+        calls = [
+            partial(global_refit, model, effects_of(c.effect), record, values, seed) for c in pairs
+        ]
+        for cand, wide in zip(pairs, map_calls(calls, workers), strict=True):
             if wide.error < cand.refit_error:
                 judge.pair(cand, wide)
     return pairs
@@ -451,6 +459,7 @@ def _refit_candidates(
     n_refit: int,
     seed: int,
     evidence: Mapping | None = None,
+    workers: int = 1,
 ) -> list[Candidate]:
     """Refit the promising candidates (time-invariant first, a time-stepping one last, pairs
     when no single effect reaches the noise) and judge each; returns the pairs tried."""
@@ -466,8 +475,12 @@ def _refit_candidates(
     fixed = [c for c in promising if not _time_varying(c.effect)]
     # a multimodal effect's linearised score says little about what its refit will find
     chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
-    for cand in chosen:
-        judge(cand, _refit_one(model, cand, record, calibration, seed, evidence))
+    refits = map_calls(
+        [partial(_refit_one, model, c, record, calibration, seed, evidence) for c in chosen],
+        workers,
+    )
+    for cand, refit in zip(chosen, refits, strict=True):
+        judge(cand, refit)
     if far and not judge.complete:
         # a local refit can stop in another basin of a multimodal parameter (the speed), and
         # a pair is searched only once the singles have had their global refit; the best
@@ -475,8 +488,10 @@ def _refit_candidates(
         profiled = [c for c in chosen if _profiled(c.effect)]
         others = [c for c in chosen if c not in profiled and not is_parameter(c.effect)]
         retry = profiled + (others[:GLOBAL_RETRIES] if judge.best is None else [])
-        for cand in retry:
-            wide = global_refit(model, cand.effect, record, values, seed)
+        wides = map_calls(
+            [partial(global_refit, model, c.effect, record, values, seed) for c in retry], workers
+        )
+        for cand, wide in zip(retry, wides, strict=True):
             if wide.error < cand.refit_error:
                 judge(cand, wide)
     # a time-stepping refit costs about a hundred runs of half a second: only when no
@@ -487,7 +502,7 @@ def _refit_candidates(
     pairs: list[Candidate] = []
     if far and not judge.complete:
         judge.single = judge.best
-        pairs = _refit_pairs(model, record, values, candidates, judge, seed)
+        pairs = _refit_pairs(model, record, values, candidates, judge, seed, workers)
     return pairs
 
 
@@ -501,6 +516,7 @@ def diagnose(
     seed: int = 0,
     time_varying: bool = True,
     evidence: Mapping[str, Mapping[str, float]] | None = None,
+    workers: int = 1,
 ) -> Diagnosis:
     """Residual windows and bands, the ranking of absent effects, and the verdict.
 
@@ -525,6 +541,9 @@ def diagnose(
         ...}}``, from beam updating's supports finding: ``stages.passages.structure_evidence``);
         the candidate is refitted from the parent's optimum and from there, and keeps the
         better.
+    workers : int
+        Processes the independent refits are spread over (forked; 1: in this process).  The
+        verdict does not depend on it.
 
     Returns
     -------
@@ -559,7 +578,7 @@ def diagnose(
     candidates.sort(key=lambda c: (c.p_value, c.expected_error))
     judge = _Judge(record, calibration, whiten, m=max(len(candidates), 1), alpha=alpha)
     pairs = _refit_candidates(
-        model, record, calibration, candidates, judge, n_refit, seed, evidence
+        model, record, calibration, candidates, judge, n_refit, seed, evidence, workers
     )
     refitted = [c for c in candidates + pairs if math.isfinite(c.bic_drop)]
     rest = [c for c in candidates if not math.isfinite(c.bic_drop)]
