@@ -186,6 +186,7 @@ def diagnose_until_done(
     time_varying: bool = True,
     progress: Callable[[str], None] | None = None,
     evidence: Mapping[str, Mapping[str, float]] | None = None,
+    workers: int = 1,
 ) -> list[Round]:
     """Diagnose, add the verdict's effect, calibrate, until ``none`` or ``unexplained``.
 
@@ -217,6 +218,8 @@ def diagnose_until_done(
     evidence : mapping, optional
         The structure's own evidence by effect, passed to every diagnosis
         (:func:`pipeline.diagnosis.diagnose.diagnose`).
+    workers : int
+        Processes each diagnosis spreads its refits over.
 
     Returns
     -------
@@ -233,7 +236,13 @@ def diagnose_until_done(
     for i in range(max_rounds):
         say(f"diagnose {version.name or version.version_id}")
         d = diagnose(
-            model, record, calibration, seed=seed, time_varying=time_varying, evidence=evidence
+            model,
+            record,
+            calibration,
+            seed=seed,
+            time_varying=time_varying,
+            evidence=evidence,
+            workers=workers,
         )
         rounds.append(Round(version, model, calibration, d, text))
         if d.verdict in FINAL or i == max_rounds - 1:

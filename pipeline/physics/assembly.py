@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from pipeline.physics.fd import Grid, bending_stiffness, d4_eigenvalues
+from pipeline.physics.trains import HELD_EXTENT, HELD_LAYER_PA, HELD_LAYER_PAS, decay_per_m
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,17 @@ class StructureSpec:
         Vertical compliance of each support (m/N); 0 for rigid supports.
     k_theta_Nm_rad : float
         Rotational restraint at each support (N m/rad); 0 for pinned.
+    track_held : bool
+        The track runs on onto the embankment and is held there
+        (docs/physics.md, "The track held at the abutments"): the rail is its own beam on the
+        layer over the deck (the layer's values, or the paper's with a rigid layer) and on the
+        embankment over each approach, continuous over the deck's ends, so a force near an end
+        reaches the bearing as the track passes it and the track resists the end's settlement;
+        on rigid supports a force near an end is partly carried into the embankment.  Needs
+        ``track``.
+    embankment_Pa, embankment_Pas : float
+        The held track's foundation on the approaches: modulus (N/m per m) and damping
+        (N s/m per m).
     """
 
     grid: Grid
@@ -74,6 +86,38 @@ class StructureSpec:
     bridge_zeta: float = 0.0
     bearing_compliance_m_N: float = 0.0
     k_theta_Nm_rad: float = 0.0
+    track_held: bool = False
+    embankment_Pa: float = HELD_LAYER_PA
+    embankment_Pas: float = HELD_LAYER_PAS
+
+    @property
+    def is_held(self) -> bool:
+        """True when the held track is assembled: a held track and its properties, on rigid or
+        elastic supports."""
+        return self.track_held and self.track is not None
+
+    @property
+    def held_layer(self) -> tuple[float, float, float, float]:
+        """The held track's foundations ``(k_deck, c_deck, k_ground, c_ground)`` (N/m per m,
+        N s/m per m): the layer's over the deck, or with a rigid layer the paper's ballast
+        (:data:`HELD_LAYER_PA`, :data:`HELD_LAYER_PAS`); on the embankment ``embankment_Pa``
+        and ``embankment_Pas``."""
+        if self.has_layer:
+            kf, cf = self.layer_kf_Pa, self.layer_cf_Pas
+        else:
+            kf, cf = HELD_LAYER_PA, HELD_LAYER_PAS
+        return kf, cf, self.embankment_Pa, self.embankment_Pas
+
+    def load_x_m(self) -> np.ndarray:
+        """Positions (m) of the nodes the train loads: the grid's, and with the held track also
+        the approach rail's, :data:`HELD_EXTENT` decay lengths on the embankment beyond each
+        end (the last pinned to the ground)."""
+        x = self.grid.x_nodes
+        if not self.is_held:
+            return x
+        n_a = held_approach_nodes(self)
+        h = self.grid.h
+        return np.concatenate([h * np.arange(-n_a, 0), x, x[-1] + h * np.arange(1, n_a + 1)])
 
     @property
     def has_layer(self) -> bool:
@@ -108,6 +152,9 @@ class System:
         bridge's degrees of freedom are the same.
     notes : dict
         Derived values worth reporting (Rayleigh coefficients, spacing used).
+    load_x_m : numpy.ndarray or None
+        Positions (m) of the nodes ``load_dofs`` lists, when they are not the grid's (the held
+        track's approach rails, :meth:`StructureSpec.load_x_m`).
     """
 
     M: np.ndarray
@@ -117,6 +164,7 @@ class System:
     bridge_dofs: np.ndarray
     load_dofs: np.ndarray
     notes: dict[str, float] = field(default_factory=dict)
+    load_x_m: np.ndarray | None = None
 
     @property
     def n_dofs(self) -> int:
@@ -124,7 +172,8 @@ class System:
         return self.M.shape[0]
 
     def load_matrix(self) -> np.ndarray:
-        """``(n_dofs, N + 1)`` matrix mapping nodal forces on the grid to the loaded DOFs."""
+        """``(n_dofs, N + 1)`` matrix mapping nodal forces on the grid (or on the nodes of
+        ``load_x_m``) to the loaded DOFs."""
         return _selection(self.load_dofs, self.n_dofs)
 
     def output_matrix(self, x_m: np.ndarray) -> np.ndarray:
@@ -212,7 +261,7 @@ def assemble(spec: StructureSpec) -> System:
     """
     grid = spec.grid
     bridge = spec.bridge
-    if spec.track is not None and not spec.has_layer:
+    if spec.track is not None and not spec.has_layer and not spec.is_held:
         bridge = Beam(bridge.mass_kg_m + spec.track.mass_kg_m, bridge.EI_Nm2 + spec.track.EI_Nm2)
     free = spec.bearing_compliance_m_N > 0
     mb, kb = beam_matrices(grid, bridge, free_supports=free, k_theta_Nm_rad=spec.k_theta_Nm_rad)
@@ -241,6 +290,8 @@ def assemble(spec: StructureSpec) -> System:
         a, b = rayleigh_coefficients(w[0], w[2], spec.bridge_zeta)
         cb = a * mb + b * kb
         notes.update(rayleigh_a_1_s=a, rayleigh_b_s=b)
+    if spec.is_held:
+        return _assemble_held(spec, mb, cb, kb, bridge_dofs, notes)
     if not spec.has_layer:
         return System(mb, cb, kb, grid, bridge_dofs, bridge_dofs.copy(), notes)
 
@@ -274,6 +325,81 @@ def assemble(spec: StructureSpec) -> System:
     c = embed(cb) + layer(spec.layer_cf_Pas)
     load_dofs = track_dofs
     return System(m, c, k, grid, bridge_dofs, load_dofs, notes)
+
+
+def held_approach_nodes(spec: StructureSpec) -> int:
+    """Number of approach-rail cells beyond each deck end for the held track:
+    :data:`HELD_EXTENT` decay lengths ``1 / beta`` of the rail on the embankment."""
+    assert spec.track is not None
+    beta = decay_per_m(spec.track.EI_Nm2, spec.embankment_Pa)
+    return max(2, math.ceil(HELD_EXTENT / beta / spec.grid.h))
+
+
+def _assemble_held(
+    spec: StructureSpec,
+    mb: np.ndarray,
+    cb: np.ndarray,
+    kb: np.ndarray,
+    bridge_dofs: np.ndarray,
+    notes: dict[str, float],
+) -> System:
+    """The deck on its bearings under a track held at the abutments.
+
+    The rail is one beam on the grid's spacing from ``n_a`` cells before the deck to ``n_a``
+    after it (its far ends pinned to the ground, where a force loads nothing), on a Kelvin layer
+    to the deck's nodes over the span and to the ground over the approaches, each cell's layer
+    in its consistent form (the junction at the deck's end falls between cells).  Its nodes are
+    its own degrees of freedom everywhere, the deck's ends included: the deck's end settles on
+    its bearing, the track over it is held by the embankment.  Every block is a positive
+    semi-definite form.
+    """
+    assert spec.track is not None
+    grid = spec.grid
+    h, n = grid.h, grid.n_intervals
+    n_a = held_approach_nodes(spec)
+    n_ext = n + 2 * n_a  # intervals of the rail
+    rail_grid = Grid(n_ext * h, n_ext)
+    kr = bending_stiffness(rail_grid, spec.track.EI_Nm2)  # pinned at its far ends
+    nb, nr = kb.shape[0], n_ext - 1
+    n_dofs = nb + nr
+    kf, cf, ke, ce = spec.held_layer
+    # rail node e (0 .. n_ext) sits at x = (e - n_a) h; e = 1 .. n_ext - 1 are degrees of freedom
+    e_deck = n_a + np.arange(n + 1)  # rail nodes over the deck's nodes 0 .. N
+    rail = nb + np.arange(nr)
+
+    def layer(k_deck: float, k_ground: float) -> np.ndarray:
+        # per cell, the foundation's energy k/2 int (w_r - w_b)^2 with w linear in the cell:
+        # h/6 [[2, 1], [1, 2]], i.e. h (I + h^2/6 D2), which cancels the leading h^2 error of
+        # D4 at the rail's short wavelengths (1/beta is about h; docs/physics.md, "The track
+        # held at the abutments")
+        out = np.zeros((n_dofs, n_dofs))
+        cell = np.array([[2.0, 1.0], [1.0, 2.0]]) * h / 6.0
+        w_r = np.zeros((n_ext + 1, n_dofs))  # the rail's displacement at its nodes
+        w_r[np.arange(1, n_ext), rail] = 1.0
+        w_b = np.zeros((n_ext + 1, n_dofs))  # the deck's under them (0: ground, rigid support)
+        moving = bridge_dofs >= 0
+        w_b[e_deck[moving], bridge_dofs[moving]] = 1.0
+        for e in range(n_ext):
+            if n_a <= e < n_a + n:
+                a, k_cell = w_r[[e, e + 1]] - w_b[[e, e + 1]], k_deck
+            else:
+                a, k_cell = w_r[[e, e + 1]], k_ground
+            out += k_cell * a.T @ cell @ a
+        return out
+
+    def embed(block: np.ndarray, at: np.ndarray) -> np.ndarray:
+        out = np.zeros((n_dofs, n_dofs))
+        out[np.ix_(at, at)] = block
+        return out
+
+    deck = np.arange(nb)
+    m = embed(mb, deck) + embed(np.eye(nr) * spec.track.mass_kg_m * h, rail)
+    k = embed(kb, deck) + embed(kr, rail) + layer(kf, ke)
+    c = embed(cb, deck) + layer(cf, ce)
+    load_dofs = np.full(n_ext + 1, -1)
+    load_dofs[1:-1] = rail
+    notes = {**notes, "held_approach_m": n_a * h}
+    return System(m, c, k, grid, bridge_dofs, load_dofs, notes, spec.load_x_m())
 
 
 def natural_frequencies(system: System, count: int | None = None) -> np.ndarray:

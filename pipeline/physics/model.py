@@ -412,7 +412,8 @@ class Model:
         system = self.system(v)
         lc = self.load_case(v)
         t_rel = np.atleast_1d(np.asarray(t_s, float)) - v["base.t_entry_s"]
-        u = nodal_loads(lc.forces, lc.speed_m_s, t_rel, self.grid.x_nodes, spread_m=lc.spread_m)
+        x_load = self.structure(v).load_x_m()
+        u = nodal_loads(lc.forces, lc.speed_m_s, t_rel, x_load, spread_m=lc.spread_m)
         c = system.output_matrix(self._outputs(x_out_m))
         w = c @ np.linalg.solve(system.K, system.load_matrix() @ u)
         return self._measure(t_rel, w, v)
@@ -452,7 +453,9 @@ class Model:
         t_rel = t - v["base.t_entry_s"]
         forces = self.load_case(v)
         # at rest before the front reaches the first node's hat, one cell before the support
-        t_rest = -(APPROACH_M + forces.spread_m) / forces.speed_m_s
+        # (with the held track, one cell before its approach rail)
+        x_load = self.structure(v).load_x_m()
+        t_rest = (x_load[0] - APPROACH_M - forces.spread_m) / forces.speed_m_s
         lead = max(0, math.ceil((t_rel[0] - t_rest) / dt - 1e-9))
         if lead > MAX_LEAD_SAMPLES:
             raise ValueError(
@@ -476,7 +479,7 @@ class Model:
                 raise EffectError(str(exc)) from None
             return self._measure(t_rel, w, v)
         solver = self.solver(v)
-        args = (forces.forces, forces.speed_m_s, t_run, self.grid.x_nodes)
+        args = (forces.forces, forces.speed_m_s, t_run, x_load)
         u = nodal_loads(*args, spread_m=forces.spread_m, sparse=True)
         kinks = load_kinks(*args, spread_m=forces.spread_m)
         w = solver.run(u, dt, solver.output_matrix(x_out), kinks)[:, lead:]

@@ -245,7 +245,8 @@ def nodal_loads(
     t_s : array_like
         Times (s) from the front's entry, ascending.
     node_x_m : numpy.ndarray
-        Uniformly spaced node positions from 0 to L, supports included.
+        Uniformly spaced node positions from 0 to L, supports included (or beyond the span, the
+        held track's approach rails: the ramps then lead onto its first and last nodes).
     spread_m : float
         Width of a uniform patch over which each force is spread (m); 0 for point forces.
         The patch is integrated with 8-point Gauss-Legendre quadrature.
@@ -261,6 +262,7 @@ def nodal_loads(
     n_nodes = len(node_x_m)
     h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
     offsets, loads = _spread(forces, spread_m)
+    offsets = offsets + node_x_m[0]  # positions from the first node
     span = h * (n_nodes - 1)
     a = APPROACH_M
     bounds = np.searchsorted(t, np.stack([offsets - a, offsets + span + a]) / speed_m_s)
@@ -338,6 +340,7 @@ def load_kinks(
     n_nodes = len(node_x_m)
     h = (node_x_m[-1] - node_x_m[0]) / (n_nodes - 1)
     offsets, loads = _spread(forces, spread_m)
+    offsets = offsets + node_x_m[0]  # positions from the first node
     dt = (t[-1] - t[0]) / (len(t) - 1)
     nodes = np.arange(-1, n_nodes + 1)
     x_kink = nodes * h
@@ -372,3 +375,74 @@ def _spread(forces: Forces, spread_m: float) -> tuple[np.ndarray, np.ndarray]:
 def clearing_time_s(forces: Forces, speed_m_s: float, span_m: float) -> float:
     """Time (s) from the front's entry to the last force leaving the span."""
     return float((span_m + forces.offsets_m.max()) / speed_m_s)
+
+
+# --- the track held at the abutments (docs/physics.md, "The track held at the abutments") ---
+
+#: The track's foundation modulus over the deck (N/m per m) that the held track's transfer
+#: takes when the layer is rigid (no ``ballast_coupling``): the paper's optimum, Eq. 26, and
+#: ``ballast_coupling``'s default.
+HELD_LAYER_PA = 490.49e6
+#: ... and its damping (N s/m per m): ``ballast_coupling``'s default (the paper's optimum).
+HELD_LAYER_PAS = 14.50e6
+#: Length of the held track's approach rail, in decay lengths ``1 / beta`` on the embankment:
+#: a force there sends ``e^-9`` (1.2e-4) of itself onto the deck.
+HELD_EXTENT = 9.0
+
+
+def decay_per_m(EI_Nm2: float, k_Pa: float) -> float:
+    """``beta = (k / 4 EI)^(1/4)`` (1/m) of a beam on a Winkler foundation."""
+    return (k_Pa / (4.0 * EI_Nm2)) ** 0.25
+
+
+def junction_share(
+    a_m: np.ndarray, EI_Nm2: float, k_load_Pa: float, k_other_Pa: float
+) -> np.ndarray:
+    """Share of a unit force at distance ``a >= 0`` from the junction of two semi-infinite
+    foundations under one continuous infinite beam that the *other* foundation carries.
+
+    The beam (bending stiffness ``EI``) lies on ``k_load`` on the force's side and on
+    ``k_other`` beyond the junction, both on rigid ground.  On the force's side the deflection is
+    Hetenyi's infinite-beam solution ``P beta / 2k e^(-beta |y|) (cos beta y + sin beta |y|)``
+    plus the two decaying free solutions ``e^(-beta x) (A cos + B sin)``, beyond it the other
+    side's two ``e^(beta' x) (C cos + D sin)``; w and its first three derivatives are continuous
+    at the junction (four equations, four unknowns), and the share is ``k_other int w``.  With
+    equal foundations it is ``e^(-beta a) cos(beta a) / 2``.
+    """
+    a = np.atleast_1d(np.asarray(a_m, float))
+    b1, b2 = decay_per_m(EI_Nm2, k_load_Pa), decay_per_m(EI_Nm2, k_other_Pa)
+    mu1 = -b1 * (1 + 1j)  # decaying into the force's side, x > 0
+    mu2 = b2 * (1 + 1j)  # decaying into the other side, x < 0
+    nu = b1 * (1 - 1j)  # the infinite-beam solution left of the force, x < a
+    n = np.arange(4)
+    # unknowns (Re, Im) of alpha (force's side) and gamma (other side):
+    # Re[alpha mu1^n] - Re[gamma mu2^n] = -G^(n)(0)
+    mat = np.zeros((4, 4))
+    mat[:, 0], mat[:, 1] = (mu1**n).real, -(mu1**n).imag
+    mat[:, 2], mat[:, 3] = -(mu2**n).real, (mu2**n).imag
+    # G(x) = b1 / (2 k1) Re[(1 - i) e^(-nu a) e^(nu x)] per unit force, x < a
+    g = (b1 / (2.0 * k_load_Pa)) * ((1 - 1j) * np.exp(-nu * a)[:, None] * nu ** n[None, :]).real
+    sol = np.linalg.solve(mat, -g.T).T  # (len(a), 4)
+    gamma = sol[:, 2] + 1j * sol[:, 3]
+    return k_other_Pa * (gamma / mu2).real
+
+
+def junction_end_stiffness(EI_Nm2: float, k_deck_Pa: float, k_ground_Pa: float) -> float:
+    """Force per metre of settlement (N/m) with which the held track resists the deck's end.
+
+    The deck under its part of the track settles by ``delta`` against the embankment (rigid
+    ground): the beam follows ``delta`` far on the deck and 0 far on the embankment, the decaying
+    solutions of each side matched at the junction as in :func:`junction_share`, and the
+    layer's pull on the deck is ``k_deck int (w - delta)``.  Equal foundations:
+    ``k / (4 beta)`` (Hetenyi).
+    """
+    b1, b2 = decay_per_m(EI_Nm2, k_deck_Pa), decay_per_m(EI_Nm2, k_ground_Pa)
+    mu1, mu2 = -b1 * (1 + 1j), b2 * (1 + 1j)
+    n = np.arange(4)
+    mat = np.zeros((4, 4))
+    mat[:, 0], mat[:, 1] = (mu1**n).real, -(mu1**n).imag
+    mat[:, 2], mat[:, 3] = -(mu2**n).real, (mu2**n).imag
+    rhs = np.array([-1.0, 0.0, 0.0, 0.0])  # delta = 1 on the deck's side
+    sol = np.linalg.solve(mat, rhs)
+    alpha = sol[0] + 1j * sol[1]
+    return float(-k_deck_Pa * (-alpha / mu1).real)

@@ -71,8 +71,9 @@ def static_peak(
     """Largest static deflection magnitude (m) at ``x_m`` as the forces cross (exact solve)."""
     system = model.system(values)
     h = model.grid.h
-    fronts = np.arange(0.0, model.case.span_m + forces.offsets_m.max() + h, h / 16)
-    u = nodal_loads(forces, 1.0, fronts, model.grid.x_nodes, spread_m=spread_m)
+    x_load = model.structure(values).load_x_m()
+    fronts = np.arange(x_load[0], model.case.span_m + forces.offsets_m.max() + h, h / 16)
+    u = nodal_loads(forces, 1.0, fronts, x_load, spread_m=spread_m)
     w = system.output_matrix(np.array([x_m])) @ np.linalg.solve(system.K, system.load_matrix() @ u)
     return float(np.abs(w).max())
 
@@ -133,8 +134,10 @@ def velocity_study(
             v = v_kmh / 3.6
             dt = min(1e-3, 1 / (40 * f1))
             t_clear = clearing_time_s(forces, v, model.case.span_m)
-            t = np.arange(-(APPROACH_M + spread) / v, t_clear + free_periods / f1 + dt, dt)
-            args = (forces, v, t, model.grid.x_nodes)
+            x_load = model.structure(values).load_x_m()
+            t_start = (x_load[0] - APPROACH_M - spread) / v
+            t = np.arange(t_start, t_clear + free_periods / f1 + dt, dt)
+            args = (forces, v, t, x_load)
             u = nodal_loads(*args, spread_m=spread, sparse=True)
             w = solver.run(u, dt, c_out, load_kinks(*args, spread_m=spread))[0]
             daf[j] = np.abs(w).max() / w_static

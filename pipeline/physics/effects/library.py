@@ -103,6 +103,68 @@ class ElasticBearings(Effect):
 
 @builtin
 @dataclass(frozen=True)
+class HeldTrack(Effect):
+    """The track runs on over the deck's ends onto the embankment and is held there
+    (docs/physics.md, "The track held at the abutments").
+
+    The rail is then its own beam, on the deck's layer (``ballast_coupling``'s values, or the
+    paper's with a rigid layer) and on the embankment (``embankment_Pa``, ``embankment_Pas``)
+    over each approach, continuous over the deck's ends: a force near an end is partly carried
+    into the embankment (3.3 um per 200 kN axle at midspan on the paper's bridge and rail, on
+    rigid supports), and with ``elastic_bearings`` a force reaches a bearing as the held track
+    passes it (about half of it at the end itself), and the track resists and damps the end's
+    settlement.  Without it the rail rests on the deck's ends and a force arrives on a bearing
+    over the approach ramp (:data:`pipeline.physics.trains.APPROACH_M`).
+    """
+
+    name = "held_track"
+    category = "structure"
+    params = (
+        Param(
+            "embankment_Pa",
+            "Pa",
+            1.0e8,
+            (2e7, 2e9),
+            # neutral (inf): the track is not held; the effect is in or out (one direction in
+            # the score test), as ballast_coupling's rigid layer
+            math.inf,
+            "the track's foundation modulus on the approaches (N/m per m)",
+        ),
+        Param(
+            "embankment_Pas",
+            "Pa s",
+            2.0e5,
+            (0.0, 1e8),
+            math.inf,
+            "the track's foundation damping on the approaches (N s/m per m)",
+        ),
+    )
+    summary = (
+        "the rail continuous over the deck's ends onto the embankment, held there (absent: the "
+        "rail rests on the deck's ends)"
+    )
+    signature = (
+        "each axle's load enters and leaves the deck through the held track: the entry and exit "
+        "of every axle, the free vibration's amplitude, and with elastic bearings the timing "
+        "of their settlement (windows: transit_k, after; band: first_mode, quasi_static)"
+    )
+    requires = ("track",)
+
+    #: the time-stepping path needs a structure that decouples in the sine basis
+    conflicts = ("train_mass", "vehicle_suspension")
+
+    def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
+        if not (math.isfinite(p["embankment_Pa"]) and math.isfinite(p["embankment_Pas"])):
+            return spec  # the neutral values: the track is not held
+        return spec.with_(
+            track_held=True,
+            embankment_Pa=p["embankment_Pa"],
+            embankment_Pas=p["embankment_Pas"],
+        )
+
+
+@builtin
+@dataclass(frozen=True)
 class RotationalRestraint(Effect):
     """Partial fixity: a rotational spring at each support."""
 
