@@ -1,14 +1,18 @@
 """Calibration of a model version against passage records.
 
-The fit minimises the sum of squared residuals over the laser noise (the Gaussian likelihood of
-white noise); the paper's Eq. 25 error and Eq. 19 cosine are reported.  The search is global:
-differential evolution over the declared bounds (scipy, seeded, so a run is reproducible) on the
-truncated solver (``Model.with_truncation(FAST)``), then bounded least squares, last on the exact
-solver.  Standard deviations come from the local curvature, ``s^2 (J^T J)^-1`` at the optimum,
-inflated by ``N / N_eff`` for a residual whose lag-one autocorrelation ``rho`` makes neighbouring
-samples share information (``N_eff = N (1 - rho) / (1 + rho)``), or from a moving-block bootstrap
-of the residual.  Every fitted parameter gets an identifiability verdict
-(:mod:`pipeline.calibration.identifiability`).
+The fit minimises the generalized-least-squares misfit: the residual whitened by the record's
+own noise model (:mod:`pipeline.signal.noise`: an AR(p) fitted to the quiet record by Burg,
+its order by AIC; order 0, a plain scaling, on white noise).  The paper's Eq. 25 error and
+Eq. 19 cosine are reported, on the unwhitened record.  The search is global: differential
+evolution over the declared bounds (scipy, seeded, so a run is reproducible) on the truncated
+solver (``Model.with_truncation(FAST)``; on the decimated record, in the white metric: it only
+picks the basin), then bounded least squares, last on the exact solver.  Standard deviations
+come from the whitened Jacobian: once the fit explains the record to the noise, the noise is
+re-estimated from its residual over the whole record (white plus slow relaxation components,
+Whittle's likelihood), which sees a wander the quiet second cannot, and the deviations are the
+covariance that noise gives the estimator as fitted (a sandwich); else ``s^2 (J_w^T J_w)^-1``.
+Or from a moving-block bootstrap of the residual.  Every fitted parameter gets an
+identifiability verdict (:mod:`pipeline.calibration.identifiability`).
 """
 
 from __future__ import annotations
@@ -26,12 +30,19 @@ from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.model import FAST, Model
 from pipeline.physics.trains import APPROACH_M
 from pipeline.signal.free_vibration import free_vibration
+from pipeline.signal.noise import NoiseModel, SpectralNoise, noise_model
 from pipeline.signal.passage import PassageRecord
 
 METHODS = ("global", "local")
 #: Sample rate (Hz) of the record the global search sees.
 SEARCH_FS_HZ = 200.0
 UNCERTAINTY = ("curvature", "bootstrap")
+#: The noise is re-estimated from the fit's residual over the whole record (for the standard
+#: deviations) only when the fit's Eq. 25 error is within this multiple of the noise floor: the
+#: residual is then the noise plus a misfit no larger than it, the null hypothesis's estimate;
+#: far from the noise it is mostly the missing effect, which a noise model would take for a
+#: wander.  The same 1.5 as the diagnosis's ``COMPLETE_RATIO``.
+RESIDUAL_NOISE_RATIO = 1.5
 
 
 @dataclass
@@ -90,7 +101,10 @@ def raise_not_finite(model: Model, values: Mapping[str, float]) -> None:
 
 
 class _Residual:
-    """Scaled residual of one or several records (picklable for worker processes)."""
+    """Whitened residual of one or several records (picklable for worker processes): each
+    record's ``sim - w`` through its noise model's whitening over its innovation sigma (the
+    generalized least-squares residual), or over ``noise_std_m`` where the model is ``None``
+    (white noise: the decimated record of the global search)."""
 
     def __init__(
         self,
@@ -98,11 +112,23 @@ class _Residual:
         records: Sequence[PassageRecord],
         space: ParameterSpace,
         assign: Callable[[np.ndarray], list[dict[str, float]]],
+        noise: Sequence[NoiseModel | None] | None = None,
     ) -> None:
         self.models = list(models)
         self.records = list(records)
         self.space = space
         self.assign = assign
+        self.noise = list(noise) if noise is not None else [None] * len(self.records)
+
+    def with_noise(self, noise: Sequence[NoiseModel | None]) -> _Residual:
+        """The same residual in another metric."""
+        return _Residual(self.models, self.records, self.space, self.assign, noise)
+
+    def weigh(self, record: PassageRecord, noise: NoiseModel | None, d: np.ndarray):
+        """One record's misfit ``sim - w`` in the metric (whitened, in noise units)."""
+        if noise is None:
+            return d[np.isfinite(record.w_m)] / record.noise_std_m
+        return noise.whiten(d) / noise.sigma_m
 
     def simulate(self, x_unit: np.ndarray) -> list[np.ndarray]:
         values = self.assign(self.space.from_unit(x_unit))
@@ -116,9 +142,8 @@ class _Residual:
 
     def __call__(self, x_unit: np.ndarray) -> np.ndarray:
         parts = []
-        for sim, r in zip(self.simulate(x_unit), self.records, strict=True):
-            ok = np.isfinite(r.w_m)
-            parts.append((sim - r.w_m)[ok] / r.noise_std_m)
+        for sim, r, w in zip(self.simulate(x_unit), self.records, self.noise, strict=True):
+            parts.append(self.weigh(r, w, sim - r.w_m))
         return np.concatenate(parts)
 
     def cost(self, x_unit: np.ndarray) -> float:
@@ -145,25 +170,51 @@ def _least_squares(fun: _Residual, x0: np.ndarray, max_nfev: int | None = None):
     )
 
 
-def _curvature(res, space: ParameterSpace, ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Marginal and conditional standard deviations from ``s^2 (J^T J)^-1 N / N_eff``.
+def _curvature(
+    res,
+    space: ParameterSpace,
+    ratio: float = 1.0,
+    metric: NoiseModel | None = None,
+    noise: SpectralNoise | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Marginal and conditional standard deviations of a fit on the whitened residual.
 
-    Computed in the unit cube (where the columns are of comparable size) and scaled back to SI;
-    the conditional one, ``s / sqrt((J^T J)_ii)``, is the spread with the others held fixed.
+    ``res`` is a least-squares result on the whitened residual (:class:`_Residual`), so its
+    ``J`` is the whitened Jacobian.  Without ``noise``: the generalized least-squares
+    covariance ``s^2 (J^T J)^-1`` times ``ratio`` (1; it was ``N / N_eff`` for the lag-one
+    correlation of a white-weighted residual), ``s^2`` the whitened residual's variance (1 when
+    the fit's noise model holds; above 1 it inflates the deviations by what the model misses).
+    With ``noise``, the covariance the residual's noise model ``Sigma`` gives the estimator
+    that minimised the misfit in ``metric``'s metric ``V`` (the sandwich
+    ``(J^T V^-1 J)^-1 J^T V^-1 Sigma V^-1 J (J^T V^-1 J)^-1``): exact for the fit as made, and
+    it carries a wander that the quiet second's model is too short to see.  Computed in the
+    unit cube (where the columns are of comparable size) and scaled back to SI; the conditional
+    one is the spread with the others held fixed.
     """
     jac, r = res.jac, res.fun
-    s2 = float(r @ r) / max(r.size - space.dim, 1) * ratio
     info = jac.T @ jac
-    with np.errstate(divide="ignore"):
-        conditional = np.sqrt(s2 / np.diag(info)) * space.width
+    if noise is not None and metric is not None:
+        a = metric.adjoint(jac) / metric.sigma_m  # V^-1 J (unit cube, m^-1)
+        meat = a.T @ noise.covariance_times(a)
+        s2 = 1.0
+    else:
+        meat = None
+        s2 = float(r @ r) / max(r.size - space.dim, 1) * ratio
+    diag = np.diag(info)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if meat is None:
+            conditional = np.sqrt(s2 / diag) * space.width
+        else:
+            conditional = np.sqrt(np.diag(meat)) / diag * space.width
     # a parameter the record does not move (on a bound where its column vanishes) is not
     # determined, and leaves the others' covariance as it is
-    seen = np.diag(info) > 1e-12 * max(float(np.max(np.diag(info), initial=0.0)), 1e-300)
+    seen = diag > 1e-12 * max(float(np.max(diag, initial=0.0)), 1e-300)
     marginal = np.full(space.dim, np.inf)
     try:
-        cov = np.linalg.inv(info[np.ix_(seen, seen)]) * s2
+        inv = np.linalg.inv(info[np.ix_(seen, seen)])
     except np.linalg.LinAlgError:
         return marginal, conditional
+    cov = inv * s2 if meat is None else inv @ meat[np.ix_(seen, seen)] @ inv
     marginal[seen] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     return marginal * space.width, conditional
 
@@ -187,7 +238,7 @@ def _bootstrap_std(
             starts = rng.integers(0, max(n - block, 1), size=-(-n // block))
             idx = (starts[:, None] + np.arange(block)[None, :]).ravel()[:n]
             fake.append(r.with_w(np.where(np.isfinite(r.w_m), s + e[idx], np.nan)))
-        refit = _Residual(fun.models, fake, fun.space, fun.assign)
+        refit = _Residual(fun.models, fake, fun.space, fun.assign, fun.noise)
         res = _least_squares(refit, x_best, max_nfev=30)
         out.append(fun.space.from_unit(res.x))
     return np.std(np.array(out), axis=0, ddof=1)
@@ -207,7 +258,9 @@ def _richardson_shift(fun: _Residual, res, h_m: float) -> np.ndarray:
     (where ``J^T r = 0``) to fit ``y_0`` instead of ``y_h`` moves the parameters by
     ``-(J^T J)^-1 J^T e`` with ``e = y_0 - y_h`` in noise units.
     """
-    half = _Residual([m.with_dx(h_m / 2) for m in fun.models], fun.records, fun.space, fun.assign)
+    half = _Residual(
+        [m.with_dx(h_m / 2) for m in fun.models], fun.records, fun.space, fun.assign, fun.noise
+    )
     e = (4.0 / 3.0) * (half(res.x) - res.fun)
     step, *_ = np.linalg.lstsq(res.jac, -e, rcond=None)
     return step * fun.space.width
@@ -236,11 +289,10 @@ def _richardson_polish(
     the error of ``damping_2`` unchanged to seven digits.
     """
     record = exact.records[0]
-    ok = np.isfinite(record.w_m)
 
     def extrapolated(x_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sim = (4.0 * fine.simulate(x_unit)[0] - exact.simulate(x_unit)[0]) / 3.0
-        return sim, (sim - record.w_m)[ok] / record.noise_std_m
+        return sim, exact.weigh(record, exact.noise[0], sim - record.w_m)
 
     x = np.clip(x, 0.0, 1.0)
     sim, r = extrapolated(x)
@@ -307,6 +359,17 @@ def _search(
     return res, nfev
 
 
+def _residual_noise(fun: _Residual, res, record: PassageRecord) -> SpectralNoise | None:
+    """The noise re-estimated from the fit's residual over the whole record
+    (:class:`pipeline.signal.noise.SpectralNoise`) when the fit is within
+    :data:`RESIDUAL_NOISE_RATIO` of the noise floor, else ``None``."""
+    sim = fun.simulate(res.x)[0]
+    floor = noise_floor(record.w_m, record.noise_std_m)
+    if error_eq25(record.w_m, sim) > RESIDUAL_NOISE_RATIO * floor:
+        return None
+    return SpectralNoise.fit(record.w_m - sim, record.fs_hz, source="residual")
+
+
 def calibrate(
     model: Model,
     record: PassageRecord,
@@ -323,6 +386,7 @@ def calibrate(
     richardson: bool = True,
     start_values: Mapping[str, float] | None = None,
     exact_polish: bool = True,
+    noise: NoiseModel | None = None,
 ) -> Calibration:
     """Fit a model's free parameters to a passage record.
 
@@ -359,6 +423,10 @@ def calibrate(
     exact_polish : bool
         End the search on the untruncated solver (else the truncated one, whose error is a
         hundredth of the laser noise: enough for a diagnosis refit).
+    noise : ARNoise or SpectralNoise, optional
+        The metric of the fit (whitening and innovation sigma): by default the quiet record's
+        AR(p) (:func:`pipeline.signal.noise.noise_model`).  A diagnosis that judges refits by
+        the likelihood ratio in its own whitening can fit parent and refits in that metric.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -381,9 +449,10 @@ def calibrate(
     def assign(x: np.ndarray) -> list[dict[str, float]]:
         return [{**start, **space.as_dict(x)}]
 
-    fast = _Residual([model.with_truncation(FAST)], [record], space, assign)
+    quiet = noise if noise is not None else noise_model(record.w_m[record.quiet])
+    fast = _Residual([model.with_truncation(FAST)], [record], space, assign, [quiet])
     coarse = _Residual([model.with_truncation(FAST)], [_decimated(record)], space, assign)
-    exact = _Residual([model], [record], space, assign)
+    exact = _Residual([model], [record], space, assign, [quiet])
     x0 = space.to_unit([start[k] for k in space.keys])
     anchored = anchored_start(model, record, start, space)
     res, nfev = _search(
@@ -397,6 +466,13 @@ def calibrate(
         polish_start=bool(start_values),
         extra_starts=[space.to_unit([anchored[k] for k in space.keys])] if anchored else [],
     )
+    last = exact if exact_polish else fast
+    # the residual's noise model for the standard deviations (a time-stepping run costs a
+    # second: there the quiet record's)
+    seen = None if varying else _residual_noise(last, res, record)
+    notes.append(f"noise model of the fit: {quiet.describe()}")
+    if seen is not None:
+        notes.append(f"noise model of the standard deviations: {seen.describe()}")
     shift = _richardson_shift(exact, res, model.grid.h) if richardson else np.zeros(space.dim)
     best = np.clip(space.from_unit(res.x) + shift, space.lower, space.upper)
     ok = np.isfinite(record.w_m)
@@ -412,7 +488,7 @@ def calibrate(
         sim = exact.simulate(res.x)[0]
     values = {**start, **space.as_dict(best)}
     n_eff = _n_eff((sim - record.w_m)[ok])
-    std, conditional = _curvature(res, space, ok.sum() / n_eff)
+    std, conditional = _curvature(res, space, metric=quiet, noise=seen)
     if uncertainty == "bootstrap":
         block = max(10, round(5 * ok.sum() / n_eff))  # several correlation lengths
         std = _bootstrap_std(fast, res.x, n_bootstrap, seed, block)
@@ -586,16 +662,14 @@ def calibrate_joint(
 
     x_start = [np.mean([c.values[k] for c in singles]) for k in shared]
     x_start += [c.values[k] for c in singles for k in own]
-    exact = _Residual(models, records, space, assign)
-    fast = _Residual([m.with_truncation(FAST) for m in models], records, space, assign)
+    # each passage in its own quiet record's noise metric
+    noises = [noise_model(r.w_m[r.quiet]) for r in records]
+    exact = _Residual(models, records, space, assign, noises)
+    fast = _Residual([m.with_truncation(FAST) for m in models], records, space, assign, noises)
     res = _least_squares(fast, space.to_unit(x_start))
     res = _least_squares(exact, res.x, max_nfev=50)
     sims = exact.simulate(res.x)
-    ratios = []
-    for r, s in zip(records, sims, strict=True):
-        ok = np.isfinite(r.w_m)
-        ratios.append(ok.sum() / _n_eff((s - r.w_m)[ok]))
-    std = space.as_dict(_curvature(res, space, float(np.mean(ratios)))[0])
+    std = space.as_dict(_curvature(res, space)[0])
     values = assign(space.from_unit(res.x))
     passages = []
     for i, (r, s, v) in enumerate(zip(records, sims, values, strict=True)):

@@ -196,6 +196,35 @@ def _whitened_chi2(whiten: Whitener, residual_m: np.ndarray) -> float:
     return float(e @ e) / whiten.sigma_m**2
 
 
+def lr_p_value(drop: float, parent: Calibration, refit: Calibration) -> float:
+    """The likelihood-ratio p-value of a refit's chi-square drop against its parent: chi-square
+    with one degree of freedom per added parameter, halved when the parent sits on the
+    boundary of the added parameters' space (Self and Liang 1987: an effect without
+    parameters, in or out; a neutral value on a bound or infinite), not for a parameter free
+    on both sides (a speed factor, a drift, a held parameter freed)."""
+    if drop <= 0:
+        return 1.0
+    added = [k for k in refit.fitted if k not in parent.fitted]
+    p = float(scipy.stats.chi2.sf(drop, max(len(added), 1)))
+    return 0.5 * p if _on_boundary(added) else p
+
+
+def _on_boundary(keys: list[str]) -> bool:
+    if not keys:
+        return True
+    for key in keys:
+        owner, name = key.split(".", 1)
+        if owner == "base":
+            continue
+        declared = {p.name: p for p in get_effect(owner).params}.get(name)
+        if declared is None:
+            continue
+        lo, hi = declared.bounds
+        if not math.isfinite(declared.neutral) or not lo < declared.neutral < hi:
+            return True
+    return False
+
+
 @dataclass
 class _Judge:
     """The significance rules of docs/diagnosis.md, applied to each refit against the parent
@@ -222,7 +251,7 @@ class _Judge:
         excess it explains and the practical rule."""
         drop = chi_parent - self.chi2(refit)
         k = max(len(refit.fitted) - len(parent.fitted), 1)
-        p = float(scipy.stats.chi2.sf(drop, k)) * 0.5 if drop > 0 else 1.0
+        p = lr_p_value(drop, parent, refit)
         excess = parent.error - self.calibration.noise_floor
         return (
             p < self.alpha / self.m
@@ -239,7 +268,7 @@ class _Judge:
         cand.refit_error = refit.error
         cand.params = _own(refit.values, cand.effect)
         cand.std = _own(refit.std, cand.effect)
-        cand.refit_p_value = float(scipy.stats.chi2.sf(drop, k)) * 0.5 if drop > 0 else 1.0
+        cand.refit_p_value = lr_p_value(drop, self.calibration, refit)
         cand.bic_drop = drop - k * self.log_n
         if not self.significant(self.calibration, self.chi0, refit):
             return
@@ -324,12 +353,14 @@ def evidence_start(
     return out if out != start else None
 
 
-def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
-    """The time-invariant candidates a pair is built from: the PAIR_POOL best by score and
-    the PAIR_POOL best by their single refit's error.  An effect missing together with another
-    may point the residual its way strongly but refit poorly alone (elastic bearings under an
-    undamped bridge's ringing), or refit well alone at an implausible value (a damping ratio
-    of 80 % imitating the bearings' settlement)."""
+def pair_pool(candidates: list[Candidate], evidence: Mapping | None = None) -> list[Candidate]:
+    """The time-invariant candidates a pair is built from: the PAIR_POOL best by score, the
+    PAIR_POOL best by their single refit's error, and every candidate the structure's own
+    evidence names (beam updating's supports finding: the modes say the bearings are there,
+    whatever a record dominated by another missing effect says of them).  An effect missing
+    together with another may point the residual its way strongly but refit poorly alone
+    (elastic bearings under an undamped bridge's ringing), or refit well alone at an
+    implausible value (a damping ratio of 80 % imitating the bearings' settlement)."""
     fixed = [
         c
         for c in candidates
@@ -341,7 +372,8 @@ def pair_pool(candidates: list[Candidate]) -> list[Candidate]:
     by_score = sorted(fixed, key=lambda c: -c.score)[:PAIR_POOL]
     refitted = [c for c in fixed if math.isfinite(c.refit_error)]
     by_refit = sorted(refitted, key=lambda c: c.refit_error)[:PAIR_POOL]
-    return list({c.effect: c for c in by_score + by_refit}.values())
+    named = [c for c in fixed if c.effect in (evidence or {})]
+    return list({c.effect: c for c in by_score + by_refit + named}.values())
 
 
 def _pairs(model: Model, pool: list[Candidate]) -> list[tuple[str, str]]:
@@ -374,13 +406,14 @@ def _refit_pairs(
     judge: _Judge,
     seed: int,
     workers: int = 1,
+    evidence: Mapping | None = None,
 ) -> list[Candidate]:
     """Refit the pool's pairs: locally from the members' single refits first (cheap, and
     enough where each member alone found its own value), then globally, each pair, when no
     local one has brought the record within COMPLETE_RATIO."""
     by_name = {c.effect: c for c in candidates}
     pairs, calls = [], []
-    for a, b in _pairs(model, pair_pool(candidates)):
+    for a, b in _pairs(model, pair_pool(candidates, evidence)):
         pairs.append(
             Candidate(
                 effect=f"{a}+{b}",
@@ -392,6 +425,8 @@ def _refit_pairs(
         )
         child = with_effects(model, (a, b))
         start = _pair_start(child, [by_name[a], by_name[b]], values)
+        for e in (a, b):
+            start = evidence_start(child, e, start, evidence) or start
         calls.append(partial(_local, child, record, start, seed))
     for cand, refit in zip(pairs, map_calls(calls, workers), strict=True):
         judge.pair(cand, refit)
@@ -475,6 +510,8 @@ def _refit_candidates(
     fixed = [c for c in promising if not _time_varying(c.effect)]
     # a multimodal effect's linearised score says little about what its refit will find
     chosen = fixed[:n_refit] + [c for c in fixed[n_refit:] if _profiled(c.effect)]
+    # the structure's evidence names its effect whatever its rank
+    chosen += [c for c in fixed if c.effect in (evidence or {}) and c not in chosen]
     refits = map_calls(
         [partial(_refit_one, model, c, record, calibration, seed, evidence) for c in chosen],
         workers,
@@ -502,7 +539,7 @@ def _refit_candidates(
     pairs: list[Candidate] = []
     if far and not judge.complete:
         judge.single = judge.best
-        pairs = _refit_pairs(model, record, values, candidates, judge, seed, workers)
+        pairs = _refit_pairs(model, record, values, candidates, judge, seed, workers, evidence)
     return pairs
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.physics.trains import Train
+from pipeline.signal.noise import P_MAX_QUIET, ARNoise, SpectralNoise, noise_model
 
 
 @dataclass(frozen=True)
@@ -113,22 +114,61 @@ def residual_bands(
 
 @dataclass(frozen=True)
 class Whitener:
-    """AR(1) prewhitening ``e_t = x_t - rho x_{t-1}`` fitted to the quiet record: the noise's
-    own correlation, so a white-noise score test applies to the whitened residual."""
+    """Prewhitening by the noise's own AR(p) model (:class:`pipeline.signal.noise.ARNoise`:
+    Burg, the order by AIC), so a white-noise score test applies to the whitened residual.
 
-    rho: float
-    sigma_m: float
+    ``whiten(x)`` filters along the first axis of an ``(n,)`` or ``(n, k)`` array and returns
+    ``n - p`` rows; ``sigma_m`` is the innovations' standard deviation (m).  Built from the
+    quiet record alone (:meth:`from_quiet`, about a second: blind to a wander slower than about
+    1 Hz) or from a calibrated model's residual over the whole record (:meth:`from_record`:
+    the noise under the null hypothesis that the model is complete, ten times the samples).
+    docs/diagnosis.md, "The noise model".
+    """
+
+    noise: ARNoise | SpectralNoise
+
+    @property
+    def sigma_m(self) -> float:
+        """Standard deviation of the whitened noise (m)."""
+        return self.noise.sigma_m
+
+    @property
+    def order(self) -> int:
+        """The AR order ``p``."""
+        return self.noise.order
+
+    @property
+    def rho(self) -> float:
+        """The lag-one coefficient of the whitening (``e_t = x_t - rho x_{t-1} - ...``)."""
+        if isinstance(self.noise, ARNoise):
+            return -self.noise.a[1] if self.noise.order else 0.0
+        e = self.noise.whiten(np.eye(3)[:, :1])
+        return float(-e[1, 0] / e[0, 0]) if e.shape[0] > 1 else 0.0
 
     @classmethod
-    def from_quiet(cls, quiet_m: np.ndarray) -> Whitener:
-        """Fit to the quiet record (the noise alone)."""
+    def from_quiet(cls, quiet_m: np.ndarray, p_max: int = P_MAX_QUIET) -> Whitener:
+        """Fit to the quiet record (the noise alone); the order by AIC up to ``p_max``."""
+        return cls(ARNoise.fit(quiet_m, p_max=p_max, source="quiet"))
+
+    @classmethod
+    def from_record(cls, quiet_m: np.ndarray, residual_m: np.ndarray | None) -> Whitener:
+        """Fit to a calibrated model's residual over the whole record (noise plus what the
+        model misses; the noise itself under the null hypothesis of a test): white noise plus
+        slow relaxation components by Whittle's likelihood
+        (:class:`pipeline.signal.noise.SpectralNoise`); from the quiet record alone when there
+        is no residual or it is no longer than the quiet record."""
+        return cls(noise_model(quiet_m, residual_m))
+
+    @classmethod
+    def ar1(cls, quiet_m: np.ndarray) -> Whitener:
+        """The former whitening: an AR(1) fitted to the quiet record by its lag-one
+        correlation (kept for comparison; docs/diagnosis.md, "The noise model")."""
         q = np.asarray(quiet_m, float)
         q = q[np.isfinite(q)] - np.nanmean(q)
         rho = float(np.clip(q[1:] @ q[:-1] / (q @ q), -0.99, 0.99)) if q.size > 2 else 0.0
         e = q[1:] - rho * q[:-1]
-        return cls(rho, float(np.std(e, ddof=1)))
+        return cls(ARNoise((1.0, -rho), float(np.std(e, ddof=1)), q.size, "fixed", "quiet"))
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """Whiten along the first axis (NaN rows become 0 and drop out)."""
-        x = np.where(np.isfinite(x), x, 0.0)
-        return x[1:] - self.rho * x[:-1]
+        """Whiten along the first axis (NaN samples become 0), ``n - p`` rows."""
+        return self.noise.whiten(x)
