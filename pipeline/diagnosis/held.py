@@ -61,11 +61,11 @@ def scan_held(
         s, p, dof, step = score_test(residual_m, own, direction, [0], whiten)
         out.append(
             Candidate(
-                key,
-                s,
-                p,
-                dof,
-                expected_error(record.w_m, residual_m, direction, step),
+                effect=key,
+                score=s,
+                p_value=p,
+                dof=dof,
+                expected_error=expected_error(record.w_m, residual_m, direction, step),
                 signature=SIGNATURE,
             )
         )
