@@ -398,6 +398,43 @@ def _pair_start(child: Model, singles: list[Candidate], values) -> dict[str, flo
     return start
 
 
+def _forward_pairs(
+    model: Model, record: PassageRecord, judge: _Judge, by_name: dict[str, Candidate]
+) -> list[tuple[str, str]]:
+    """The best single effect paired with the PAIR_POOL effects that score best against its
+    own refit's residual (forward selection: the score test given the first effect, each
+    ranked by the error its linearised step would leave).  A record far from the model holds
+    one dominant missing effect (the real axles against lumped loads) that hides the second
+    from every score taken at the parent: alone, the second refits to nonsense (a damping
+    ratio on its bound imitating the axles), so neither its score nor its refit puts it in
+    the pool."""
+    if judge.single is None or is_parameter(judge.single[1].effect):
+        return []
+    first, refit = judge.single[1].effect, judge.single[2]
+    if "+" in first:
+        return []
+    child = model.with_effect(first)
+    given = scan(
+        child,
+        record,
+        refit.values,
+        refit.fitted,
+        record.w_m - refit.simulated_m,
+        judge.whiten,
+        time_varying=False,
+    )
+    keep = [c for c in given if c.p_value < REFIT_P and c.dof > 0 and c.effect in by_name]
+    out = []
+    for c in keep[:PAIR_POOL]:
+        pair = tuple(sorted((first, c.effect)))
+        try:
+            with_effects(model, pair)
+        except EffectError:
+            continue
+        out.append(pair)
+    return out
+
+
 def _refit_pairs(
     model: Model,
     record: PassageRecord,
@@ -413,7 +450,9 @@ def _refit_pairs(
     local one has brought the record within COMPLETE_RATIO."""
     by_name = {c.effect: c for c in candidates}
     pairs, calls = [], []
-    for a, b in _pairs(model, pair_pool(candidates, evidence)):
+    chosen = _pairs(model, pair_pool(candidates, evidence))
+    chosen += [p for p in _forward_pairs(model, record, judge, by_name) if p not in chosen]
+    for a, b in chosen:
         pairs.append(
             Candidate(
                 effect=f"{a}+{b}",

@@ -69,3 +69,23 @@ def test_model_add_frees_a_held_parameter(tmp_path):
         add_effect(child, "base.EI_Nm2", tmp_path / "again.toml")
     with pytest.raises(ModelFileError, match="no such parameter"):
         add_effect(version, "base.nothing", tmp_path / "no.toml")
+
+
+@pytest.mark.slow
+def test_a_biased_held_EI_is_named_on_the_track_reference_record(tmp_path):
+    # the same on tests/track_reference's none_s00 (another code: the continuous track, real
+    # axles, a 1/f wander), the model holding the record's own form (axles, held track)
+    from tests.support.track_cases import open_case
+
+    tc = open_case("none_s00", tmp_path / "store")
+    ei_true = tc.true_values["base.EI_Nm2"]
+    text = (
+        f'name = "base"\n[base]\nEI_Nm2 = {{ value = {1.005 * ei_true!r}, fit = false }}\n'
+        "[effects.axle_loads]\n[effects.held_track]\n"
+    )
+    model = version_from_text(text, tmp_path / "held.toml").build(tc.case)
+    cal = calibrate(model, tc.record, identify=False)
+    d = diagnose(model, tc.record, cal, time_varying=False, workers=2)
+    assert d.verdict == "base.EI_Nm2", d.reason
+    assert d.best_refit.values["base.EI_Nm2"] == pytest.approx(ei_true, rel=1e-3)
+    assert d.best_refit.error < COMPLETE_RATIO * d.best_refit.noise_floor
