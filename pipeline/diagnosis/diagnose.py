@@ -411,8 +411,6 @@ def _forward_pairs(
     if judge.single is None or is_parameter(judge.single[1].effect):
         return []
     first, refit = judge.single[1].effect, judge.single[2]
-    if "+" in first:
-        return []
     child = model.with_effect(first)
     given = scan(
         child,
