@@ -372,20 +372,19 @@ def _assemble_held(
         # h/6 [[2, 1], [1, 2]], i.e. h (I + h^2/6 D2), which cancels the leading h^2 error of
         # D4 at the rail's short wavelengths (1/beta is about h; docs/physics.md, "The track
         # held at the abutments")
-        out = np.zeros((n_dofs, n_dofs))
-        cell = np.array([[2.0, 1.0], [1.0, 2.0]]) * h / 6.0
         w_r = np.zeros((n_ext + 1, n_dofs))  # the rail's displacement at its nodes
         w_r[np.arange(1, n_ext), rail] = 1.0
         w_b = np.zeros((n_ext + 1, n_dofs))  # the deck's under them (0: ground, rigid support)
         moving = bridge_dofs >= 0
         w_b[e_deck[moving], bridge_dofs[moving]] = 1.0
-        for e in range(n_ext):
-            if n_a <= e < n_a + n:
-                a, k_cell = w_r[[e, e + 1]] - w_b[[e, e + 1]], k_deck
-            else:
-                a, k_cell = w_r[[e, e + 1]], k_ground
-            out += k_cell * a.T @ cell @ a
-        return out
+        cells = np.arange(n_ext)
+        on_deck = ((cells >= n_a) & (cells < n_a + n))[:, None]
+        lo = w_r[cells] - on_deck * w_b[cells]  # each cell's relative settlement at its ends
+        hi = w_r[cells + 1] - on_deck * w_b[cells + 1]
+        k_cell = np.where(on_deck[:, 0], k_deck, k_ground) * h / 6.0
+        # sum over cells of k [lo; hi]^T [[2, 1], [1, 2]] [lo; hi]
+        cross = lo.T @ (k_cell[:, None] * hi)
+        return 2.0 * (lo.T @ (k_cell[:, None] * lo) + hi.T @ (k_cell[:, None] * hi)) + cross + cross.T
 
     def embed(block: np.ndarray, at: np.ndarray) -> np.ndarray:
         out = np.zeros((n_dofs, n_dofs))

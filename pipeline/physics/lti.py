@@ -34,6 +34,7 @@ import scipy.sparse
 
 from pipeline.blas import one_blas_thread
 from pipeline.physics.assembly import System
+from pipeline.physics.modal_below import modes_below
 from pipeline.physics.modal_form import ModalForm
 from pipeline.physics.sine_basis import from_sine_basis
 from pipeline.physics.trains import Kinks
@@ -176,20 +177,21 @@ class ExactSolver:
         for name in ("M", "C", "K"):
             if not np.all(np.isfinite(getattr(system, name))):
                 raise ValueError(f"the assembled {name} matrix has non-finite entries")
+        if f_max_Hz is not None and not f_max_Hz > 0:
+            raise ValueError(f"f_max_Hz must be > 0, got {f_max_Hz!r}")
+        if not 0.0 <= gain_rtol < 1.0:
+            raise ValueError(f"gain_rtol must be in [0, 1), got {gain_rtol!r}")
         self.system = system
         self.modal: ModalForm | None = None
         if method in ("auto", "modal"):
             self.modal = (
                 from_sine_basis(system)
                 or ModalForm.from_system(system)
+                or (f_max_Hz is not None and modes_below(system, *self.state, f_max_Hz))
                 or ModalForm.from_state(*self.state)
             )
             if method == "auto" and self.modal.cond > MODAL_COND_LIMIT:
                 self.modal = None
-        if f_max_Hz is not None and not f_max_Hz > 0:
-            raise ValueError(f"f_max_Hz must be > 0, got {f_max_Hz!r}")
-        if not 0.0 <= gain_rtol < 1.0:
-            raise ValueError(f"gain_rtol must be in [0, 1), got {gain_rtol!r}")
         self.f_max_Hz = f_max_Hz
         self.gain_rtol = gain_rtol
         self.method = "modal" if self.modal is not None else "expm"
@@ -300,6 +302,9 @@ class ExactSolver:
             y += cs.real @ z.real - (0.0 if real else cs.imag @ z.imag)
         if static.any():
             d = -((c_modal[:, static] / m.lam[static]) @ m.b[static]).real
+            y += (u.T @ d.T).T if sparse else d @ u
+        if m.residual is not None:
+            d = c_out @ m.residual
             y += (u.T @ d.T).T if sparse else d @ u
         return y
 

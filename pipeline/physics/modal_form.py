@@ -29,6 +29,9 @@ class ModalForm:
         Eigenvectors of the kept modes, ``(n_states, n_kept)``.
     cond : float
         Condition number of the full eigenvector matrix.
+    residual : numpy.ndarray, optional
+        ``(n_states, n_in)`` static response of the modes left out, when only some were
+        computed (pipeline/physics/modal_below.py); None when every mode is in the form.
     """
 
     lam: np.ndarray
@@ -36,6 +39,7 @@ class ModalForm:
     weight: np.ndarray
     v: np.ndarray
     cond: float
+    residual: np.ndarray | None = None
 
     @classmethod
     def from_state(cls, a: np.ndarray, g: np.ndarray) -> ModalForm:
