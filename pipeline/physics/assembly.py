@@ -383,8 +383,9 @@ def _assemble_held(
         hi = w_r[cells + 1] - on_deck * w_b[cells + 1]
         k_cell = np.where(on_deck[:, 0], k_deck, k_ground) * h / 6.0
         # sum over cells of k [lo; hi]^T [[2, 1], [1, 2]] [lo; hi]
-        cross = lo.T @ (k_cell[:, None] * hi)
-        return 2.0 * (lo.T @ (k_cell[:, None] * lo) + hi.T @ (k_cell[:, None] * hi)) + cross + cross.T
+        k_lo, k_hi = k_cell[:, None] * lo, k_cell[:, None] * hi
+        cross = lo.T @ k_hi
+        return 2.0 * (lo.T @ k_lo + hi.T @ k_hi) + cross + cross.T
 
     def embed(block: np.ndarray, at: np.ndarray) -> np.ndarray:
         out = np.zeros((n_dofs, n_dofs))
