@@ -17,6 +17,7 @@ from ballast.commands import (
     calibrate,
     demo,
     ingest,
+    monitor,
     oma,
     physics,
     report,
@@ -50,7 +51,7 @@ BAD_INPUT = (
 
 #: commands that write to the store (checked writable before any work starts)
 WRITES_STORE = frozenset(
-    {"ingest", "oma", "update-beam", "calibrate", "sensitivity", "diagnose", "ledger"}
+    {"ingest", "oma", "update-beam", "calibrate", "sensitivity", "diagnose", "ledger", "monitor"}
 )
 
 
@@ -70,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     physics.add_parsers(sub)
     serve.add_parsers(sub)
     report.add_parsers(sub)
+    monitor.add_parsers(sub)
     return parser
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import tomllib
 from collections import Counter
+from datetime import date as Date
 from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -47,6 +48,12 @@ class CampaignInfo(_Strict):
     id: Id
     structure: str
     timezone: str = "UTC"
+    date: Date | None = None
+    """The campaign's date (ISO 8601, ``2021-05-12``): orders a structure's campaigns
+    (``ballast monitor``; campaigns without one follow, by id)."""
+    deck_temperature_C: Annotated[float, Field(ge=-60, le=80, allow_inf_nan=False)] | None = None
+    """The deck's temperature during the ambient record (degrees C), for the temperature trend
+    of ``ballast monitor`` (docs/monitoring.md)."""
 
     @field_validator("timezone")
     @classmethod

@@ -105,6 +105,29 @@ RESULTS = {
         ("error", pa.float64()),
         ("correlation", pa.float64()),
     ),
+    # ballast monitor (docs/monitoring.md): one row per pair of campaigns and parameter;
+    # ``campaign`` is the later campaign of the pair
+    "changes": _results(
+        ("structure", pa.string()),
+        ("from_campaign", pa.string()),
+        ("to_campaign", pa.string()),
+        ("kind", pa.string()),
+        ("param", pa.string()),
+        ("named", pa.bool_()),
+        ("unit", pa.string()),
+        ("before", pa.float64()),
+        ("after", pa.float64()),
+        ("delta", pa.float64()),
+        ("delta_std", pa.float64()),
+        ("temperature_part", pa.float64()),
+        ("z", pa.float64()),
+        ("real", pa.bool_()),
+        ("alpha", pa.float64()),
+        ("z_crit", pa.float64()),
+        ("verdict", pa.string()),
+        ("changed", pa.string()),
+        ("notes", pa.string()),
+    ),
 }
 
 KEYS = {
@@ -117,4 +140,5 @@ KEYS = {
     "calibrations": ["campaign", "passage", "model_version", "input_hash"],
     "diagnoses": ["campaign", "passage", "model_version", "input_hash"],
     "ledger": ["campaign", "passage", "model_version"],
+    "changes": ["structure", "from_campaign", "to_campaign", "input_hash", "param"],
 }
