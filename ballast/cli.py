@@ -9,21 +9,11 @@ traceback in a log file whose path it gives). No command prints a raw traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
 from ballast import __version__
-from ballast.commands import (
-    calibrate,
-    demo,
-    ingest,
-    monitor,
-    oma,
-    physics,
-    report,
-    sensitivity,
-    serve,
-)
 from ballast.output import (
     InputError,
     check_store,
@@ -31,23 +21,51 @@ from ballast.output import (
     os_errno,
     write_crash_log,
 )
-from pipeline.calibration.fit import ResponseNotFinite
-from pipeline.physics.effects import EffectError
-from pipeline.physics.trains import TrainError
-from schemas.model_spec import ModelFileError
 from stages.errors import StageInputError
-from storage.delta import default_root
+from storage.delta import StoreDamaged, default_root
 from storage.raw import NotInStore
 
-BAD_INPUT = (
-    InputError,
-    StageInputError,
-    ModelFileError,
-    EffectError,
-    TrainError,
-    NotInStore,
-    ResponseNotFinite,
+#: the modules of ``ballast.commands`` whose ``add_parsers`` build the command line
+MODULES = ("demo", "ingest", "oma", "calibrate", "sensitivity", "physics", "serve", "report")
+MODULES += ("monitor",)
+#: a command's own module: only it is imported to run the command (``ballast ingest`` starts
+#: in about a second instead of three); other commands and ``--help`` build the whole parser
+COMMAND_MODULE = {
+    "demo": "demo",
+    "ingest": "ingest",
+    "oma": "oma",
+    "update-beam": "oma",
+    "calibrate": "calibrate",
+    "simulate": "calibrate",
+    "sensitivity": "sensitivity",
+    "serve": "serve",
+    "report": "report",
+    "monitor": "monitor",
+}
+#: bad-input errors of modules imported only by some commands: (module, class)
+_LAZY_BAD_INPUT = (
+    ("schemas.model_spec", "ModelFileError"),
+    ("pipeline.physics.effects", "EffectError"),
+    ("pipeline.physics.trains", "TrainError"),
+    ("pipeline.calibration.fit", "ResponseNotFinite"),
 )
+
+
+def bad_input() -> tuple[type[BaseException], ...]:
+    """The known bad-input errors (exit 2) among the modules this run imported: an error
+    class whose module was never imported cannot have been raised."""
+    lazy = tuple(getattr(sys.modules[m], c) for m, c in _LAZY_BAD_INPUT if m in sys.modules)
+    return (InputError, StageInputError, NotInStore, StoreDamaged, *lazy)
+
+
+def __getattr__(name: str):
+    """``BAD_INPUT``: every bad-input error class (their modules imported)."""
+    if name == "BAD_INPUT":
+        for module, _ in _LAZY_BAD_INPUT:
+            importlib.import_module(module)
+        return bad_input()
+    raise AttributeError(name)
+
 
 #: commands that write to the store (checked writable before any work starts)
 WRITES_STORE = frozenset(
@@ -55,23 +73,17 @@ WRITES_STORE = frozenset(
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser: every subcommand, or only those of ``command``'s module."""
     parser = argparse.ArgumentParser(
         prog="ballast",
         description="Railway-bridge field campaigns to calibrated, explainable models.",
     )
     parser.add_argument("--version", action="version", version=f"ballast {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo.add_parsers(sub)
-    ingest.add_parsers(sub)
-    oma.add_parsers(sub)
-    calibrate.add_parsers(sub)
-    sensitivity.add_parsers(sub)
-    physics.add_parsers(sub)
-    serve.add_parsers(sub)
-    report.add_parsers(sub)
-    monitor.add_parsers(sub)
+    names = (COMMAND_MODULE[command],) if command in COMMAND_MODULE else MODULES
+    for module in names:
+        importlib.import_module(f"ballast.commands.{module}").add_parsers(sub)
     return parser
 
 
@@ -84,23 +96,24 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (every error goes through here)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    args = build_parser(first).parse_args(argv)
     name = f"ballast {args.command}"
     try:
         return run(args)
-    except BAD_INPUT as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(f"{name}: interrupted (what was committed stays; re-run to finish)", file=sys.stderr)
         return 130
     except Exception as exc:
+        if isinstance(exc, bad_input()):
+            print(f"{name}: error: {exc}", file=sys.stderr)
+            return 2
         if isinstance(exc, OSError) or os_errno(exc) is not None:  # Delta quotes the errno
             where = args.store or default_root() if hasattr(args, "store") else None
             print(f"{name}: error: {describe_os_error(exc, where)}", file=sys.stderr)
             return 2
-        log = write_crash_log(name, argv if argv is not None else sys.argv[1:])
+        log = write_crash_log(name, argv)
         text = str(exc).splitlines()[0][:300] if str(exc) else ""
         print(
             f"{name}: internal error: {type(exc).__name__}: {text}\n"

@@ -12,6 +12,7 @@ from pipeline.ingest.records import IngestError
 from schemas.campaign import ManifestError
 from stages.errors import StageInputError
 from storage.delta import Store
+from storage.lock import CampaignBusy, LeaseLost
 from storage.mcap_archive import write_archive
 from storage.raw import write_campaign
 
@@ -40,6 +41,7 @@ class IngestResult:
     archive: str
     wrote_archive: bool
     changed_files: list[str] = field(default_factory=list)
+    waited: str | None = None
 
     @property
     def wrote(self) -> bool:
@@ -62,6 +64,7 @@ class IngestResult:
             "written": self.written,
             "archive": self.archive,
             "changed_files": self.changed_files,
+            "waited": self.waited,
             "input_hash": c.input_hash,
         }
 
@@ -119,8 +122,14 @@ def ingest(
     # a failure there (encoder, full disk) leaves every table as it was; then the samples beside
     # the previous ingest's, the ``runs`` row ("completed") that commits the run, and the
     # previous samples pruned (storage/raw.py::write_campaign)
-    archive, wrote_archive = write_archive(store.files_root, campaign)
-    outcome = write_campaign(store, campaign, run_id=run_id)
+    # all under the campaign's writer lease (storage/lock.py): a second ingest of the campaign
+    # waits for the first and then writes against what it committed
+    try:
+        with store.lease(campaign.id) as lease:
+            archive, wrote_archive = write_archive(store.files_root, campaign)
+            outcome = write_campaign(store, campaign, run_id=run_id, renew=lease.renew)
+    except (CampaignBusy, LeaseLost) as exc:
+        raise StageInputError(str(exc)) from None
     changed = []
     if outcome.previous_files is not None:
         now = {f.path: f.sha256 for f in campaign.files}
@@ -133,4 +142,15 @@ def ingest(
         archive=str(archive),
         wrote_archive=wrote_archive,
         changed_files=changed,
+        waited=_waited(lease),
+    )
+
+
+def _waited(lease) -> str | None:
+    """What the ingest waited for, when another writer held the campaign's lease."""
+    if lease.waited_for is None:
+        return None
+    return (
+        f"waited {lease.waited_s:.1f} s for another writer of campaign {lease.campaign!r} "
+        f"({lease.waited_for.describe()}); wrote against what it committed"
     )

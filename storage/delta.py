@@ -96,6 +96,26 @@ def arrow_filesystem(storage_options: Mapping[str, str]):
     )
 
 
+class StoreDamaged(Exception):
+    """A table's files were damaged or deleted outside ballast: a log entry that is not
+    valid JSON, a data file the log lists that is gone or unreadable, or one without a
+    column of the table's schema. The message names the table and the file."""
+
+
+def _bad_log_file(log_dir: Path) -> str | None:
+    """The first commit file of a local ``_delta_log`` that is not valid JSON lines."""
+    import json
+
+    for path in sorted(log_dir.glob("*.json")):
+        try:
+            for line in path.read_text().splitlines():
+                if line.strip():
+                    json.loads(line)
+        except (ValueError, OSError) as exc:
+            return f"{path} ({exc})"
+    return None
+
+
 def _is_conflict(exc: Exception) -> bool:
     """A commit lost a race (another writer committed first), or a first write found the table
     created meanwhile: recompute against the new version and commit again."""
@@ -213,6 +233,9 @@ class Store:
             dt = DeltaTable(self.uri(table), version=version, storage_options=self.storage_options)
         except TableNotFoundError:
             return None
+        except DeltaError as exc:
+            self._raise_if_damaged_log(table, exc)
+            raise
         if as_of is not None:
             try:
                 dt.load_as_version(as_of)
@@ -221,6 +244,58 @@ class Store:
                     return None
                 raise
         return dt
+
+    def _raise_if_damaged_log(self, table: str, exc: Exception) -> None:
+        """Raise :class:`StoreDamaged` naming the log file when a table's log cannot be read
+        because a commit file is not JSON (truncated, overwritten)."""
+        if self.remote:
+            if "json" not in str(exc).lower():
+                return
+            bad = f"a commit file under {self.uri(table)}/_delta_log"
+        else:
+            bad = _bad_log_file(Path(self.uri(table)) / "_delta_log")
+            if bad is None:
+                return
+        raise StoreDamaged(
+            f"store {self.location}: table {table} is damaged: {bad} is not valid JSON "
+            "(truncated or overwritten outside ballast); restore it from a backup or copy "
+            "the store again"
+        ) from None
+
+    def _checked(self, table: str, make) -> pads.Dataset:
+        """The dataset over a version's files, each there, readable and with every column
+        of the table (a file rewritten without one would read as nulls).
+
+        Raises
+        ------
+        StoreDamaged
+            Naming the table and the file.
+        """
+        where = f"store {self.location}: table {table} is damaged"
+        # every column of a sample table (fixed schema; ``campaign`` is the partition), the
+        # key of a results table (columns added later may be absent from older files)
+        required = SAMPLES.names[1:] if table in ("accel", "laser") else KEYS[table]
+        try:
+            ds = make()
+            fragments = list(ds.get_fragments())
+            for frag in fragments:
+                have = set(frag.physical_schema.names)
+                missing = [c for c in required if c not in have]
+                if missing:
+                    raise StoreDamaged(
+                        f"{where}: its file {frag.path} has no column(s) {missing} (rewritten "
+                        "outside ballast?); restore the file, or re-ingest into a new store"
+                    )
+        except FileNotFoundError as exc:
+            raise StoreDamaged(
+                f"{where}: a file its log lists is missing ({exc}; deleted outside "
+                "ballast?); restore the file, or re-ingest into a new store"
+            ) from None
+        except (pa.ArrowInvalid, OSError) as exc:
+            if isinstance(exc, OSError) and not isinstance(exc, pa.ArrowException):
+                raise
+            raise StoreDamaged(f"{where}: a file is unreadable ({exc})") from None
+        return ds
 
     def dataset(
         self, table: str, version: int | None = None, as_of: datetime | str | None = None
@@ -247,17 +322,20 @@ class Store:
             files = [u.removeprefix("file://") for u in uris]
             base = self.uri(table)
         part = dt.metadata().partition_columns
-        return pads.dataset(
-            files,
-            schema=schema,
-            format="parquet",
-            filesystem=fs,
-            partitioning=pads.partitioning(
-                pa.schema([schema.field(c) for c in part]), flavor="hive"
-            )
-            if part
-            else None,
-            partition_base_dir=base if part else None,
+        return self._checked(
+            table,
+            lambda: pads.dataset(
+                files,
+                schema=schema,
+                format="parquet",
+                filesystem=fs,
+                partitioning=pads.partitioning(
+                    pa.schema([schema.field(c) for c in part]), flavor="hive"
+                )
+                if part
+                else None,
+                partition_base_dir=base if part else None,
+            ),
         )
 
     def read(
@@ -272,6 +350,18 @@ class Store:
         ``version`` is a Delta version number, ``as_of`` a time (the version current then).
         """
         return self.dataset(table, version, as_of).to_table(filter=filters)
+
+    def check(self, *tables: str) -> None:
+        """Open every file of the tables' current versions before a write commits anything:
+        a damaged table stops the run with the store as it was.
+
+        Raises
+        ------
+        StoreDamaged
+            A table's log or one of its files is damaged (named).
+        """
+        for table in tables:
+            self.dataset(table)
 
     def version(self, table: str) -> int | None:
         """The table's current version, None before the first write."""
@@ -385,6 +475,13 @@ class Store:
             return todo.num_rows
 
         return self._retry(attempt)
+
+    def lease(self, campaign: str, what: str = "ingest"):
+        """The writer lease of one campaign (``storage/lock.py``; a context manager)."""
+        from storage.lock import CampaignLease
+
+        root = str(self.root) if self.remote else str(Path(self.root))
+        return CampaignLease(root, campaign, what, self.storage_options)
 
     def history(self, table: str) -> list[dict]:
         """Commits of a table, newest first (with their ``ballast.*`` tags)."""

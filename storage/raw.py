@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
@@ -65,14 +66,25 @@ class IngestOutcome:
     previous_files: dict[str, str] | None = None
 
 
-def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) -> IngestOutcome:
+def write_campaign(
+    store: Store,
+    campaign: Campaign,
+    run_id: str | None = None,
+    renew: Callable[[], None] | None = None,
+) -> IngestOutcome:
     """Write a read campaign: ``accel`` and ``laser`` rows, ``qa`` rows, a ``runs`` row.
 
     The samples are staged beside the previous ingest's, the ``runs`` row commits the ingest,
     and only then are the previous samples pruned: a crash at any point leaves the latest
     committed ingest whole (readers select its ``input_hash``), and a re-run completes.
     Idempotent: the same inputs again commit nothing. Old table versions stay readable.
+
+    The caller holds the campaign's lease (:meth:`Store.lease`): two writers of one campaign
+    would prune each other's staged samples. ``renew`` (the lease's) runs before every commit
+    and raises when the lease was lost, so a writer that lost it commits nothing more.
     """
+    renew = renew or (lambda: None)
+    store.check("accel", "laser", "qa", "runs")
     run_id = run_id or uuid.uuid4().hex[:12]
     now = datetime.now(UTC)
     outcome = IngestOutcome(run_id)
@@ -82,6 +94,7 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
         outcome.previous_files = {f["path"]: f["sha256"] for f in json.loads(last["files"])}
     tables = {kind: samples_table(campaign, kind) for kind in ("accel", "laser")}
     for kind, table in tables.items():
+        renew()
         if table.num_columns and store.stage_campaign(kind, campaign.id, table):
             outcome.written[kind] = table.num_rows
     qa = [f.as_dict() for f in campaign.findings]
@@ -92,10 +105,12 @@ def write_campaign(store: Store, campaign: Campaign, run_id: str | None = None) 
             for k in ("stream", "check", "value", "unit", "severity", "message")
         },
     }
+    renew()
     outcome.written["qa"] = store.merge("qa", pa.table(qa_rows, schema=RESULTS["qa"]))
     outcome.written["runs"] = 0
     if last is None or last["input_hash"] != campaign.input_hash:
         row = _run_row(campaign, run_id, now)
+        renew()
         outcome.written["runs"] = store.merge("runs", pa.table(row, schema=RESULTS["runs"]))
     for kind, table in tables.items():
         store.prune_campaign(kind, campaign.id, campaign.input_hash if table.num_columns else None)
@@ -126,15 +141,25 @@ def _ingest_runs(store: Store, campaign: str) -> list[dict]:
 
 
 def latest_samples(store: Store, kind: str, campaign: str, *more) -> pa.Table:
-    """A campaign's samples of its latest committed ingest (``more``: further filters)."""
+    """A campaign's samples of its latest committed ingest (``more``: further filters).
+
+    One ingest whole: a newer ingest that commits while we read prunes the rows of the one we
+    chose, so the latest ``runs`` row is read again after the samples; when it changed, the
+    read is redone for the newer ingest (whose samples were staged before its ``runs`` row).
+    """
     import pyarrow.compute as pc
 
-    where = (pc.field("campaign") == campaign) & (
-        pc.field("input_hash") == latest_ingest(store, campaign)["input_hash"]
-    )
-    for f in more:
-        where = where & f
-    return store.read(kind, filters=where)
+    chosen = latest_ingest(store, campaign)["input_hash"]
+    for _ in range(10):
+        where = (pc.field("campaign") == campaign) & (pc.field("input_hash") == chosen)
+        for f in more:
+            where = where & f
+        rows = store.read(kind, filters=where)
+        now = latest_ingest(store, campaign)["input_hash"]
+        if now == chosen:
+            return rows
+        chosen = now
+    return rows
 
 
 def read_stream(store: Store, kind: str, campaign: str, sensor_id: str) -> dict[str, np.ndarray]:
@@ -176,6 +201,27 @@ def campaign_manifest(store: Store, campaign: str):
     )
 
 
+def _refuse_non_finite(t: pa.Table, rows: np.ndarray, val: np.ndarray, sensor: str) -> None:
+    """Refuse a sensor whose samples hold NaN or infinity (the QA error ``not_finite``),
+    naming the file and the first such sample's UTC time.
+
+    Raises
+    ------
+    ValueError
+        Some of ``val[rows]`` are not finite.
+    """
+    bad = rows[~np.isfinite(val[rows])]
+    if not len(bad):
+        return
+    first = bad[0]
+    when = np.datetime64(int(t["t_ns"][int(first)].as_py()), "ns")
+    raise ValueError(
+        f"sensor {sensor!r}: {len(bad)} samples of {t['source'][int(first)].as_py()} are NaN or "
+        f"infinite (QA error not_finite), the first at {when} UTC; identification needs "
+        "finite records (re-export the file, or cut the record)"
+    )
+
+
 def accel_records(
     store: Store, campaign: str, sensor_ids: list[str]
 ) -> tuple[np.ndarray, float, np.ndarray]:
@@ -197,6 +243,7 @@ def accel_records(
         rows = np.flatnonzero(sid == k)
         if not len(rows):
             raise NotInStore(f"sensor {k!r} of campaign {campaign!r} has no samples")
+        _refuse_non_finite(t, rows, val, k)
         steps = np.diff(tn[rows])
         if len(np.unique(steps)) > 2 or steps.max() - steps.min() > 1:
             raise ValueError(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ballast.output import add_store_argument, emit_json, progress_bar
@@ -23,6 +24,8 @@ def cmd_ingest(args: argparse.Namespace) -> int:
     store = Store(args.store)
     result = ingest_folder(store, Path(args.campaign_dir))
     campaign, changed, archive = result.campaign, result.changed_files, result.archive
+    if result.waited:
+        print(f"ballast ingest: {result.waited}", file=sys.stderr)
     if args.json:
         emit_json(result.as_json())
         return 0

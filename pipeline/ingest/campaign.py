@@ -101,6 +101,29 @@ def _window_findings(passage, rel: str, streams: list[Stream]) -> list[Finding]:
     ]
 
 
+def mark_non_finite(stream: Stream) -> Finding | None:
+    """Samples a reader passed as ``ok`` whose value is NaN or infinite (a FLOAT32 miniSEED
+    record, a plugin's reader): status ``not_finite``, value NaN, raw 0, and an error finding
+    naming the sensor, the file and the first such sample's UTC time."""
+    bad = (stream.status == "ok") & ~np.isfinite(np.asarray(stream.value, dtype=float))
+    n = int(np.count_nonzero(bad))
+    if not n:
+        return None
+    stream.status = np.where(bad, "not_finite", stream.status).astype(object)
+    stream.value = np.where(bad, np.nan, stream.value)
+    stream.raw = np.where(bad, 0, stream.raw).astype(np.int64)
+    first = np.datetime64(int(stream.t_ns[np.flatnonzero(bad)[0]]), "ns")
+    return Finding(
+        stream.stream_id,
+        "not_finite",
+        float(n),
+        "samples",
+        "error",
+        f"{stream.source}: sensor {stream.sensor_id}: {n} of {len(stream)} samples are NaN or "
+        f"infinite, the first at {first} UTC (stored with status not_finite and no value)",
+    )
+
+
 def _merge_duplicates(streams: list[Stream]) -> tuple[list[Stream], list[Finding]]:
     """One stream per accelerometer id across files: samples at the same time must be
     identical (merged), a difference is an error."""
@@ -123,6 +146,7 @@ def _merge_duplicates(streams: list[Stream]) -> tuple[list[Stream], list[Finding
         t = t[order]
         raw = np.concatenate([s.raw for s in group])[order]
         value = np.concatenate([s.value for s in group])[order]
+        status = np.concatenate([s.status for s in group])[order]
         half = 0.5e9 / group[0].fs_hz
         same = np.flatnonzero(np.diff(t) <= half)
         if np.any(raw[same] != raw[same + 1]):
@@ -141,7 +165,7 @@ def _merge_duplicates(streams: list[Stream]) -> tuple[list[Stream], list[Finding
             t[keep],
             raw[keep],
             value[keep],
-            np.full(int(keep.sum()), "ok", dtype=object),
+            status[keep].astype(object),
             base.unit,
             base.fs_hz,
             " + ".join(s.source for s in group),
@@ -188,6 +212,7 @@ def read_campaign(folder: str | Path, progress=None) -> Campaign:
     def take(rel: str, reader: Reader, result: ReadResult) -> None:
         streams.extend(result.streams)
         findings.extend(result.findings)
+        findings.extend(f for s in result.streams if (f := mark_non_finite(s)) is not None)
         path = folder / rel
         files.append(
             FileInfo(rel, sha256_file(path), reader.name, sum(len(s) for s in result.streams))

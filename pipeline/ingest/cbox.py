@@ -319,10 +319,47 @@ def capture_findings(cap: Capture, stream: str, fs_hz: float) -> list[Finding]:
                 float(frames),
                 "frames",
                 "error",
-                f"the counter went back to {counter} ({frames} frames repeated or reordered)",
+                f"the counter went back to {counter} (a packet of {frames} frames); frames "
+                "whose counter was already read are counted in repeated_frames",
             )
         )
     return out
+
+
+def repeated_frames(cap: Capture) -> tuple[np.ndarray, int, int]:
+    """Frames whose counter was already read (a capture written twice into one file, a
+    re-sent packet).
+
+    Returns
+    -------
+    keep : numpy.ndarray
+        bool per frame: the first frame read of each counter.
+    repeated : int
+        Frames dropped (their counter came before).
+    identical : int
+        Of those, how many hold the same values as the frame kept.
+    """
+    uniq, first = np.unique(cap.counters, return_index=True)
+    keep = np.zeros(len(cap.counters), bool)
+    keep[first] = True
+    dup = np.flatnonzero(~keep)
+    src = first[np.searchsorted(uniq, cap.counters[dup])]
+    identical = int(np.count_nonzero(np.all(cap.frames[dup] == cap.frames[src], axis=1)))
+    return keep, len(dup), identical
+
+
+def _repeat_finding(stream: str, repeated: int, identical: int, total: int) -> Finding:
+    """The error finding of frames read twice (only the first copy is kept)."""
+    return Finding(
+        stream,
+        "repeated_frames",
+        float(repeated),
+        "frames",
+        "error",
+        f"{repeated} of {total} frames repeat a counter already read ({identical} identical "
+        f"to the first copy, {repeated - identical} different; the capture written twice "
+        "into one file?); only the first frame of each counter is kept",
+    )
 
 
 def read_cbox(
@@ -361,10 +398,14 @@ def read_cbox(
                 f"{bpf} bytes per frame ({bpf // 4} values)"
             )
     cap = parse_cbox(data, len(sc.values), source=rel)
-    first = (int(cap.counters[0]) - sc.counter0 + 2**31) % 2**32 - 2**31  # signed, modulo 2^32
-    rel_counter = first + (cap.counters - cap.counters[0])
-    t_ns = sample_times_ns(sc.t0_ns, sc.fs_hz, rel_counter)
     findings = capture_findings(cap, rel, sc.fs_hz)
+    keep, repeated, identical = repeated_frames(cap)
+    if repeated:
+        findings.append(_repeat_finding(rel, repeated, identical, len(keep)))
+    frames, counters = cap.frames[keep], cap.counters[keep]
+    first = (int(cap.counters[0]) - sc.counter0 + 2**31) % 2**32 - 2**31  # signed, modulo 2^32
+    rel_counter = first + (counters - cap.counters[0])
+    t_ns = sample_times_ns(sc.t0_ns, sc.fs_hz, rel_counter)
     orphan = [
         v for v in sc.values if v.startswith("S") and v[1:].isdigit() and int(v[1:]) not in lasers
     ]
@@ -387,7 +428,7 @@ def read_cbox(
                 f"{sidecar_path.name}: sensors.{name}.range_mm is {side_range:g} mm but the "
                 f"manifest's laser {sensor_id!r} says range_mm = {range_mm:g}"
             )
-        raw = cap.frames[:, sc.values.index(name)].astype(np.int64)
+        raw = frames[:, sc.values.index(name)].astype(np.int64)
         d_m, status = decode(raw, float(range_mm))
         bad = int(np.count_nonzero(status != "ok"))
         if bad:

@@ -417,7 +417,7 @@ def _accel_stream(
         sensor_id=sensor_id,
         kind="accel",
         t_ns=t_ns,
-        raw=counts.astype(np.int64),
+        raw=np.where(np.isfinite(counts), counts, 0).astype(np.int64),
         value=counts.astype(float) / sensitivity,
         status=np.full(len(counts), "ok", dtype=object),
         unit="m/s^2",
