@@ -2,9 +2,11 @@
 (``ballast monitor``; docs/monitoring.md).
 
 Per campaign it reads the manifest of the latest ingest (``[campaign] structure``, ``date``,
-``deck_temperature_C``) and the latest identification's bending modes, redoes beam updating on
-them (:func:`stages.beam.update_beam_from_modes`, the same pure function ``update-beam`` runs,
-so the EI and the supports finding are those ``update-beam`` writes), and hands the estimates
+``deck_temperature_C``) and the latest identification's bending modes, renumbers them by their
+shapes (:func:`pipeline.monitoring.estimates.track_modes`), redoes beam updating on them
+(:func:`stages.beam.update_beam_from_modes`, the same pure function ``update-beam`` runs; where
+the identification numbered a spurious pole in a mode's place, the campaign's notes say so and
+its EI and supports finding differ from those ``update-beam`` wrote), and hands the estimates
 to :func:`pipeline.monitoring.compare.compare_campaigns`. The ``changes`` rows carry the
 provenance of every campaign compared (their identifications' input hashes, hashed together
 with the settings).
@@ -24,6 +26,7 @@ from pipeline.monitoring.estimates import (
     Value,
     campaign_estimate,
     pinned_ei_value,
+    track_modes,
 )
 from stages.beam import ModeMismatch, update_beam_from_modes
 from stages.errors import StageInputError
@@ -83,10 +86,12 @@ def _known_structures(store: Store) -> list[str]:
 def _estimate(store: Store, cid: str, manifest) -> CampaignEstimate:
     from pipeline.physics.assembly import Beam
 
-    latest, bending = identified_bending(store, cid)
-    stage = update_beam_from_modes(manifest, bending, cid)
+    latest, identified = identified_bending(store, cid)
+    x_by_id = {a.id: a.x_m for a in manifest.accelerometers}
+    bending, notes = track_modes(identified, x_by_id, manifest.bridge.span_m)
+    stage = update_beam_from_modes(manifest, bending or identified, cid)
     b, info = manifest.bridge, manifest.campaign
-    return campaign_estimate(
+    est = campaign_estimate(
         cid,
         bending,
         supports=stage.supports.verdict,
@@ -98,6 +103,8 @@ def _estimate(store: Store, cid: str, manifest) -> CampaignEstimate:
         temperature_C=info.deck_temperature_C,
         input_hash=latest,
     )
+    est.notes += notes
+    return est
 
 
 def _pinned_ei(update, bending: list[dict]) -> Value:

@@ -3,12 +3,14 @@ equivalent beam with the supports as the modes found them (pinned, or on elastic
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pipeline.physics.assembly import Beam
+from pipeline.updating.beam import MAC_MIN, beam_mac
 from pipeline.updating.uncertainty import bearing_estimate, pinned_compliance_std
 
 EI = "base.EI_Nm2"
@@ -58,6 +60,8 @@ class CampaignEstimate:
         is 0 with the standard deviation of :func:`pinned_compliance_std`.
     input_hash : str
         The identification's input hash (provenance).
+    notes : list of str
+        How the estimates were made where it matters (modes renumbered by their shapes).
     """
 
     campaign_id: str
@@ -66,6 +70,7 @@ class CampaignEstimate:
     supports: str
     values: dict[str, Value] = field(default_factory=dict)
     input_hash: str = ""
+    notes: list[str] = field(default_factory=list)
 
     def get(self, name: str) -> Value | None:
         """The estimate of ``name`` (None when the campaign gives none)."""
@@ -78,6 +83,7 @@ class CampaignEstimate:
             "date": self.date,
             "deck_temperature_C": self.temperature_C,
             "supports": self.supports,
+            "notes": self.notes,
         }
         for key, name in (
             ("EI_Nm2", EI),
@@ -128,6 +134,63 @@ def pinned_ei_value(
         return Value(EI_Nm2, EI_std_Nm2)
     chi2 = float(np.sum((r * f / (2 * s)) ** 2))
     return Value(EI_Nm2, EI_std_Nm2 * max(1.0, float(np.sqrt(chi2 / dof))))
+
+
+def _sine_mac(row: dict, x_by_id: dict[str, float], n: int, span_m: float) -> float:
+    shape = json.loads(row["shape"]) if isinstance(row["shape"], str) else row["shape"]
+    ids = [k for k in shape if k in x_by_id]
+    if not ids:
+        return 0.0
+    return beam_mac(
+        np.array([shape[k] for k in ids]), np.array([x_by_id[k] for k in ids]), n, span_m
+    )
+
+
+def track_modes(
+    bending: Sequence[dict], x_by_id: dict[str, float], span_m: float, orders=(1, 2, 3)
+) -> tuple[list[dict], list[str]]:
+    """The bending modes renumbered by their shapes: mode n is, among the identified modes
+    whose shape has MAC at least :data:`~pipeline.updating.beam.MAC_MIN` with
+    ``sin(n pi x / L)``, the sharpest (least relative standard deviation of f); where none
+    has, the identification's own mode n is kept (a beam on soft bearings rocks in mode 2).
+
+    An identification may number a spurious pole fitted to a mode's broad background (wider,
+    less certain, often below the mode) as mode n and the mode itself as n + 1; the sharpest
+    pole of the shape is the mode.
+
+    Parameters
+    ----------
+    bending : sequence of dict
+        Identified bending modes (``order``, ``f_Hz``, ``f_std_Hz``, ``shape``: JSON object of
+        sensor id to amplitude, or that object).
+    x_by_id : dict of str to float
+        Sensor positions along the span (m).
+    span_m : float
+        Span L (m).
+    orders : sequence of int
+        The mode numbers wanted.
+
+    Returns
+    -------
+    list of dict, list of str
+        The rows with their ``order`` set (by order), and one note per renumbered mode.
+    """
+    out, notes, used = [], [], set()
+    for n in orders:
+        free = [m for m in bending if id(m) not in used]
+        cand = [m for m in free if _sine_mac(m, x_by_id, n, span_m) >= MAC_MIN]
+        own = _mode(free, n)
+        pick = min(cand, key=lambda m: m["f_std_Hz"] / m["f_Hz"]) if cand else own
+        if pick is None:
+            continue
+        used.add(id(pick))
+        if own is not None and pick is not own:
+            notes.append(
+                f"bending mode {n} tracked by its shape to {pick['f_Hz']:.3f} Hz (the "
+                f"identification's mode {pick['order']}), not {own['f_Hz']:.3f} Hz"
+            )
+        out.append({**pick, "order": n})
+    return out, notes
 
 
 def _mode(bending: Sequence[dict], order: int) -> dict | None:
@@ -190,7 +253,9 @@ def campaign_estimate(
     -------
     CampaignEstimate
         With ``base.EI_Nm2`` the beam on elastic bearings' when the supports finding says
-        ``elastic_bearings`` and modes 1 and 2 allow the fit, else the pinned beam's.
+        ``elastic_bearings`` and modes 1 and 2 allow the fit, else the pinned beam's. The
+        compliance comes from ``f2 / f1`` whatever the finding (0 at or above the pinned
+        beam's ratio), so that its change is tested as a number, not as a verdict.
     """
     m1, m2 = _mode(bending, 1), _mode(bending, 2)
     values = _modal_values(m1, m2)
@@ -198,12 +263,13 @@ def campaign_estimate(
     kw = dict(span_m=span_m, mass_kg_m=mass_kg_m, track=track)
     if m1 is not None and m2 is not None:
         f = (m1["f_Hz"], m2["f_Hz"], m1["f_std_Hz"], m2["f_std_Hz"])
-        fit = bearing_estimate(*f, **kw) if supports == "elastic_bearings" else None
-        if fit is not None:
-            values[EI] = Value(fit.EI_Nm2, fit.EI_std_Nm2)
-            values[COMPLIANCE] = Value(fit.compliance_m_N, fit.compliance_std_m_N)
-        elif supports == "pinned":
+        fit = bearing_estimate(*f, **kw)
+        if fit is None:  # f2/f1 at or above the pinned beam's
             values[COMPLIANCE] = Value(0.0, pinned_compliance_std(*f, **kw))
+        else:
+            values[COMPLIANCE] = Value(fit.compliance_m_N, fit.compliance_std_m_N)
+        if fit is not None and supports == "elastic_bearings":
+            values[EI] = Value(fit.EI_Nm2, fit.EI_std_Nm2)
     return CampaignEstimate(
         campaign_id=campaign_id,
         date=date,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import scipy.stats
 
@@ -95,3 +97,21 @@ def test_the_birge_ratio_widens_ei_only_when_the_modes_disagree():
     off = pinned_ei_value(1.3e11, 1e8, [8.6, 34.4], [0.006, 0.02], [6e-3, -6e-3])
     chi2 = (6e-3 * 8.6 / 0.012) ** 2 + (6e-3 * 34.4 / 0.04) ** 2
     assert np.isclose(off.std, 1e8 * np.sqrt(chi2))
+
+
+def test_a_spurious_pole_numbered_in_a_modes_place_is_tracked_by_its_shape():
+    from pipeline.monitoring.estimates import track_modes
+
+    L = 19.85
+    x = {f"A{i}": i * L / 6 for i in range(7)}
+
+    def row(order, f, std, n):
+        shape = {k: float(np.sin(n * np.pi * v / L)) for k, v in x.items()}
+        return {"order": order, "f_Hz": f, "f_std_Hz": std, "shape": json.dumps(shape)}
+
+    ident = [row(1, 8.6, 0.007, 1), row(2, 31.3, 0.08, 2), row(3, 34.37, 0.028, 2)]
+    tracked, notes = track_modes(ident, x, L)
+    assert [(m["order"], m["f_Hz"]) for m in tracked] == [(1, 8.6), (2, 34.37)]
+    assert len(notes) == 1 and "34.370 Hz" in notes[0]
+    same, none = track_modes(ident[:2], x, L)
+    assert [m["f_Hz"] for m in same] == [8.6, 31.3] and not none
