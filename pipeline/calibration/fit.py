@@ -27,6 +27,7 @@ from pipeline.calibration.identifiability import Verdict, identifiability
 from pipeline.calibration.objectives import cosine_eq19, error_eq25, noise_floor
 from pipeline.calibration.space import ParameterSpace
 from pipeline.physics.assembly import natural_frequencies
+from pipeline.physics.effects import Effect
 from pipeline.physics.model import FAST, Model
 from pipeline.physics.trains import APPROACH_M
 from pipeline.signal.free_vibration import free_vibration
@@ -141,10 +142,37 @@ class _Residual:
         return out
 
     def __call__(self, x_unit: np.ndarray) -> np.ndarray:
+        sims = self.simulate(x_unit)
+        self._last = (np.array(x_unit, dtype=float), sims)
         parts = []
-        for sim, r, w in zip(self.simulate(x_unit), self.records, self.noise, strict=True):
+        for sim, r, w in zip(sims, self.records, self.noise, strict=True):
             parts.append(self.weigh(r, w, sim - r.w_m))
         return np.concatenate(parts)
+
+    def jacobian(self, x_unit: np.ndarray) -> np.ndarray:
+        """The residual's forward-difference Jacobian in the unit cube (steps of
+        :data:`DIFF_STEP`, into the cube at its faces), one record only; the columns of the
+        record's baseline and of the train's entry need no simulation (:func:`_free_column`)."""
+        (record,), (noise,) = self.records, self.noise
+        x = np.asarray(x_unit, dtype=float)
+        last = getattr(self, "_last", None)
+        sim = last[1][0] if last is not None and np.array_equal(last[0], x) else None
+        if sim is None:
+            sim = self.simulate(x)[0]
+        r0 = self.weigh(record, noise, sim - record.w_m)
+        jac = np.empty((r0.size, x.size))
+        width = self.space.width
+        shifts = _shifts_with_entry(self.models[0])
+        for j, key in enumerate(self.space.keys):
+            free = _free_column(key, sim, record) if shifts else None
+            if free is not None:
+                jac[:, j] = self.weigh(record, noise, free) * width[j]
+                continue
+            h = DIFF_STEP if x[j] + DIFF_STEP <= 1.0 else -DIFF_STEP
+            xj = x.copy()
+            xj[j] += h
+            jac[:, j] = (self.weigh(record, noise, self.simulate(xj)[0] - record.w_m) - r0) / h
+        return jac
 
     def cost(self, x_unit: np.ndarray) -> float:
         r = self(x_unit)
@@ -157,13 +185,41 @@ def _n_eff(r: np.ndarray) -> float:
     return n * (1 - rho) / (1 + rho) if rho > 0 else float(n)
 
 
+#: Forward-difference step of the residual's Jacobian in the unit cube.
+DIFF_STEP = 1e-4
+
+
+def _shifts_with_entry(model: Model) -> bool:
+    """Whether the model's record is its response plus the baseline, shifted with the entry
+    time: every effect's output hook is the default or additive
+    (:attr:`pipeline.physics.effects.base.Effect.additive_output`)."""
+    return all(cls.output is Effect.output or cls.additive_output for cls in model.effects)
+
+
+def _free_column(key: str, sim: np.ndarray, record: PassageRecord) -> np.ndarray | None:
+    """The response's derivative (SI) with respect to the record's baseline (one everywhere)
+    or to the train's entry time (the response is a function of ``t - t_entry``, so its
+    derivative is ``-dy/dt``, here by second-order central differences of the simulated record:
+    relative error ``(2 pi f dt)^2 / 6``, 4e-4 for the first mode at 1 kHz); None for any other
+    parameter."""
+    if key == "base.offset_m":
+        col = np.ones_like(sim)
+    elif key == "base.t_entry_s":
+        col = -np.gradient(sim, record.t_s)
+    else:
+        return None
+    return np.where(np.isfinite(record.w_m), col, np.nan)  # weighed as the misfit is
+
+
 def _least_squares(fun: _Residual, x0: np.ndarray, max_nfev: int | None = None):
+    single = len(fun.records) == 1
     return scipy.optimize.least_squares(
         fun,
         np.clip(x0, 0.0, 1.0),
+        jac=fun.jacobian if single else "2-point",
         bounds=(0.0, 1.0),
         x_scale="jac",
-        diff_step=1e-4,
+        diff_step=DIFF_STEP,
         xtol=1e-10,
         ftol=1e-10,
         max_nfev=max_nfev,
@@ -551,12 +607,19 @@ def evaluate(
     )
 
 
+#: The extra start is left out when the start's first mode is within this many of the tail's
+#: frequency standard deviations of it: a search from there is the same search (the basins of
+#: the ringing's phase are ``1 / T`` apart in frequency, T the tail's length, many sigmas).
+ANCHOR_SIGMAS = 3.0
+
+
 def anchored_start(
     model: Model, record: PassageRecord, start: Mapping[str, float], space: ParameterSpace
 ) -> dict[str, float] | None:
     """``start`` with EI moved to match the first-mode frequency of the record's own free
     vibration (:mod:`pipeline.signal.free_vibration`), when EI is searched and the record has
-    a ringing tail; else ``None``.
+    a ringing tail that the start does not already match (:data:`ANCHOR_SIGMAS`); else
+    ``None``.
 
     The tail starts once the last axle has left the span at up to 10 % below the model's speed.
     """
@@ -570,8 +633,8 @@ def anchored_start(
     )
     f_model = float(natural_frequencies(model.system(dict(start)), 1)[0])
     tail = free_vibration(record, t_from + 0.1, f_model)
-    if tail is None:
-        return None
+    if tail is None or abs(tail.f_Hz - f_model) <= ANCHOR_SIGMAS * tail.f_std_Hz:
+        return None  # no tail, or the start already rings at its frequency: the same basin
     anchored = dict(start)
     j = space.keys.index(key)
     ei = start[key] * (tail.f_Hz / f_model) ** 2

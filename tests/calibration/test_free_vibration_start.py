@@ -32,3 +32,17 @@ def test_no_anchor_when_ei_is_not_fitted():
     model = Model(rc.case, [])
     start, space = _start_and_space(model, rc.record, None, 1.0)
     assert anchored_start(model, rc.record, start, space) is None
+
+
+def test_no_anchor_when_the_start_already_rings_at_the_tails_frequency():
+    # a start whose first mode is the tail's, to within ANCHOR_SIGMAS of its standard
+    # deviation, is searched once (the extra start would be the same search)
+    rc = load_case("none_s00")
+    ei0 = rc.true_values["base.EI_Nm2"] * 1.04
+    case = replace(rc.case, EI_Nm2=ei0)
+    model = Model(case, [], base={"EI_Nm2": ParamSetting(ei0, True, (0.5 * ei0, 1.5 * ei0))})
+    start, space = _start_and_space(model, rc.record, None, 1.0)
+    start["base.t_entry_s"] = rc.true_values["base.t_entry_s"]
+    anchored = anchored_start(model, rc.record, start, space)
+    assert anchored is not None
+    assert anchored_start(model, rc.record, anchored, space) is None

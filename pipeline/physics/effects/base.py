@@ -171,6 +171,10 @@ class Effect:
     builtin: ClassVar[bool] = False
     #: effects this one cannot be combined with in a model (either side may declare it)
     conflicts: ClassVar[tuple[str, ...]] = ()
+    #: True when :meth:`output` adds to the deflections a function of the time from the
+    #: train's entry alone (a drift): the fit then differentiates the response with respect to
+    #: the baseline and the entry time without simulating (pipeline/calibration/fit.py)
+    additive_output: ClassVar[bool] = False
 
     def structure(self, spec: StructureSpec, p: Mapping[str, float]) -> StructureSpec:
         """Change the structure spec (default: unchanged)."""

@@ -278,6 +278,7 @@ class SensorDrift(Effect):
     category = "measurement"
     params = (Param("drift_m_s", "m/s", 0.0, (-1e-4, 1e-4), 0.0, "drift rate"),)
     summary = "laser drift (w += drift t, t from the train's entry)"
+    additive_output = True
     signature = (
         "a straight line through the record from the train's entry, visible in the before and "
         "after windows"
