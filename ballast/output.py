@@ -82,7 +82,7 @@ def check_store(store: str | None, *, writes: bool) -> None:
         at = at.parent
     if not at.is_dir():
         raise InputError(f"--store {root}: {at} is a file, so the store folder cannot be made")
-    for folder in [at, *(path / sub for sub in ("raw", "results", "mcap"))]:
+    for folder in [at, *(path / sub for sub in ("raw", "results", "mcap", "figures"))]:
         if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
             raise InputError(
                 f"--store {root}: {folder} is read-only; nothing was computed or written "
@@ -166,3 +166,79 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
     return value
+
+
+def output_file(text: str) -> Path:
+    """An ``argparse`` type: a file to write (``--out``), not an existing folder (it would be
+    refused only after the work, by the rename over it)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{text} is a folder; give the file to write, e.g. {path / 'NAME'}"
+        )
+    return path
+
+
+def power_of_two(text: str) -> int:
+    """An ``argparse`` type: a power of 2 of at least 2 (Saltelli's base sample)."""
+    value = positive_int(text)
+    if value < 2 or value & (value - 1):
+        raise argparse.ArgumentTypeError(f"must be a power of 2 of at least 2, got {value}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """An ``argparse`` type: an integer of at least 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An ``argparse`` type: a finite number above 0 (a step in km/h, a frequency in Hz)."""
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be above 0, got {value:g}")
+    return value
+
+
+def damping_ratio(text: str) -> float:
+    """An ``argparse`` type: a damping ratio zeta, 0 <= zeta < 1 (dimensionless)."""
+    value = _finite_float(text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(
+            f"a damping ratio is at least 0 and below 1, got {value:g}"
+        )
+    return value
+
+
+class SpeedGrid(argparse.Action):
+    """``--speeds FROM TO STEP`` (km/h): 0 < FROM < TO and 0 < STEP <= TO - FROM, else
+    argparse's exit 2 naming the option."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            start, stop, step = (positive_float(v) for v in values)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentError(self, str(exc)) from None
+        if not stop > start:
+            raise argparse.ArgumentError(self, f"TO ({stop:g}) must be above FROM ({start:g})")
+        if step > stop - start:
+            raise argparse.ArgumentError(
+                self, f"STEP ({step:g}) must be at most TO - FROM ({stop - start:g})"
+            )
+        setattr(namespace, self.dest, (start, stop, step))

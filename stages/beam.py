@@ -176,6 +176,7 @@ def update_beam(
     try:
         manifest = campaign_manifest(store, campaign)
         latest, bending = identified_bending(store, campaign, modes)
+        folder = figure_dir(store, campaign)  # before any commit: the figure is written last
         stage = update_beam_from_modes(manifest, bending, campaign)
     except (NotInStore, ModeMismatch) as exc:
         raise StageInputError(str(exc)) from None
@@ -183,5 +184,5 @@ def update_beam(
     write_beam_findings(store, campaign, stage.findings, latest, run_id)
     from pipeline.report.figures import plot_objective
 
-    fig = plot_objective(stage.update, figure_dir(store, campaign) / "objective.png")
+    fig = plot_objective(stage.update, folder / "objective.png")
     return BeamResult(campaign=campaign, input_hash=latest, stage=stage, figure=str(fig))

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.diagnosis.loop import Round
+from stages.atomic import write_text_via_temporary
 from stages.jobs import PassageJob, write_calibration, write_diagnosis
 from stages.passages import diagnosis_figure
 
@@ -15,9 +16,7 @@ def write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file (unchanged files are not touched)."""
     if path.is_file() and path.read_text() == text:
         return
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    write_text_via_temporary(path, text)
 
 
 def write_rounds(job: PassageJob, rounds: list[Round]) -> list[dict]:

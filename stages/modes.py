@@ -3,6 +3,8 @@ the ``identify-modes`` flow)."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -133,15 +135,14 @@ def identify(
     try:
         kwargs = settings.resolved()
         data = oma_input(store, campaign)
+        folder = figure_dir(store, campaign)  # before any commit: the figure is written last
         result = identify_modes(data.y, data.fs, data.ids, data.y_m, data.delays_s, **kwargs)
     except (NotInStore, OMAError, ValueError) as exc:
         raise StageInputError(str(exc)) from None
     input_hash, modes = write_modes(store, campaign, result, data.ingest_hash, run_id)
     from pipeline.report.figures import plot_stabilization
 
-    fig = plot_stabilization(
-        result, data.y, data.fs, figure_dir(store, campaign) / "stabilization.png"
-    )
+    fig = plot_stabilization(result, data.y, data.fs, folder / "stabilization.png")
     return OmaResult(
         campaign=campaign,
         input_hash=input_hash,
@@ -156,7 +157,25 @@ def identify(
 
 
 def figure_dir(store: Store, campaign: str) -> Path:
-    """The campaign's figure folder under the store's files root (created)."""
+    """The campaign's figure folder under the store's files root, made and checked writable
+    (a file created and removed in it), so that a stage refuses before its first commit.
+
+    Raises
+    ------
+    StageInputError
+        The folder cannot be made or written to (read-only, full, a file in its place),
+        naming it.
+    """
     folder = Path(store.files_root) / "figures" / campaign
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-check-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise StageInputError(
+            f"figure folder {folder}: {(exc.strerror or str(exc)).lower()}; nothing was "
+            "computed or written, the store keeps its last complete version (make the folder "
+            "writable and re-run)"
+        ) from None
     return folder

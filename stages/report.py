@@ -22,6 +22,7 @@ from pipeline.physics.velocity import velocity_study
 from pipeline.report.campaign import PassageData, ReportData, VersionData, build_report
 from pipeline.updating.beam import update_beam
 from schemas.campaign import Manifest
+from stages.atomic import write_text_via_temporary
 from stages.errors import StageInputError
 from storage.delta import Store
 from storage.raw import NotInStore, accel_records, campaign_manifest, latest_ingest
@@ -269,7 +270,5 @@ def write_report(
     text = build_report(data)
     out = Path(settings.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    write_text_via_temporary(out, text)
     return ReportResult(path=out, bytes=out.stat().st_size)

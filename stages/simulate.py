@@ -12,6 +12,7 @@ import pyarrow as pa
 
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.model_file import load_model_version
+from stages.atomic import write_via_temporary
 from stages.jobs import find_passage, latest_calibration, passage_case
 from storage.delta import Store
 from storage.raw import campaign_manifest
@@ -36,11 +37,7 @@ class Simulation:
         """Write the table as Parquet, to a temporary name renamed when whole."""
         import pyarrow.parquet as pq
 
-        out = Path(out)
-        tmp = out.with_name(f".{out.name}.tmp")
-        pq.write_table(self.table, tmp)
-        tmp.replace(out)
-        return out
+        return write_via_temporary(out, lambda tmp: pq.write_table(self.table, tmp))
 
 
 def simulate_passage(store: Store, campaign: str, passage: str, model: str | Path) -> Simulation:

@@ -12,7 +12,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ballast.output import InputError, add_store_argument, emit_json
+from ballast.model_checks import check_model
+from ballast.output import (
+    InputError,
+    add_store_argument,
+    emit_json,
+    nonnegative_int,
+    output_file,
+)
+from pipeline.physics.model_file import load_model_version
 from stages.passages import (
     CalibrationSettings,
     calibrate_passage,
@@ -49,6 +57,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.joint and not args.all:
         raise InputError("--joint needs --all (a joint fit spans the passages)")
     manifest = campaign_manifest(store, args.campaign)
+    check_model(load_model_version(args.model), manifest.bridge.span_m)
     ids = [p.id for p in manifest.passages] if args.all else [args.passage]
     jobs = [open_passage(store, args.campaign, pid, args.model) for pid in ids]
     settings = CalibrationSettings(seed=args.seed)
@@ -82,7 +91,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="with --all: share the structural parameters across passages",
     )
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
-    p.add_argument("--seed", type=int, default=0, help="seed of the global search (default 0)")
+    p.add_argument(
+        "--seed", type=nonnegative_int, default=0, help="seed of the global search (default 0)"
+    )
     add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
@@ -91,7 +102,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--passage", required=True, help="passage id")
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
     add_store_argument(p)
-    p.add_argument("--out", required=True, help="FILE.parquet: t_s and w_m at each laser")
+    p.add_argument(
+        "--out", type=output_file, required=True, help="FILE.parquet: t_s and w_m at each laser"
+    )
     p.set_defaults(func=cmd_simulate)
 
 

@@ -20,7 +20,14 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 
-from ballast.output import InputError, emit_json, progress_bar
+from ballast.output import (
+    InputError,
+    emit_json,
+    positive_float,
+    positive_int,
+    power_of_two,
+    progress_bar,
+)
 from pipeline.diagnosis.diagnose import effects_of
 from pipeline.diagnosis.loop import Round, diagnose_until_done
 from pipeline.synth.campaign import write_synthetic_campaign
@@ -262,15 +269,22 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--ambient-minutes",
-        type=float,
+        type=positive_float,
         default=20.0,
         help="length of the ambient record (default 20)",
     )
     p.add_argument("--passages", nargs="+", help="passages to run (default P1 P2 P3)")
-    p.add_argument("--sobol-n", type=int, default=32, help="Saltelli base sample (default 32)")
     p.add_argument(
-        "--velocity-step", type=float, default=10.0, help="velocity study step, km/h (default 10)"
+        "--sobol-n", type=power_of_two, default=32, help="Saltelli base sample (default 32)"
     )
-    p.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    p.add_argument(
+        "--velocity-step",
+        type=positive_float,
+        default=10.0,
+        help="velocity study step, km/h (default 10)",
+    )
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="processes (default: every CPU)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_demo)

@@ -7,11 +7,18 @@ import argparse
 import math
 from pathlib import Path
 
-from ballast.output import InputError, add_store_argument, emit_json, positive_int
+from ballast.output import (
+    InputError,
+    add_store_argument,
+    emit_json,
+    output_file,
+    positive_int,
+)
 from pipeline.calibration.parallel import default_workers
 from pipeline.diagnosis.loop import add_effect
 from pipeline.physics.model_file import load_model_version
 from pipeline.report.figures import plot_ledger
+from stages.atomic import write_text_via_temporary
 from stages.passages import DiagnosisSettings, diagnose_passage, open_passage
 from storage.delta import Store
 
@@ -60,9 +67,7 @@ def cmd_model_add(args: argparse.Namespace) -> int:
     parent = load_model_version(args.model)
     out = Path(args.out or args.model.with_name(f"{args.model.stem}+{args.effect}.toml"))
     child, text = add_effect(parent, args.effect, out)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
+    write_text_via_temporary(out, text)
     result = {
         "model": str(out),
         "model_version": child.version_id,
@@ -153,6 +158,8 @@ def add_parsers(sub: argparse._SubParsersAction, model_sub: argparse._SubParsers
         help="effect name (ballast effects lists them), a pair 'a+b', or a held parameter "
         "to free (base.EI_Nm2)",
     )
-    a.add_argument("--out", type=Path, help="NEW.toml (default: MODEL+EFFECT.toml beside it)")
+    a.add_argument(
+        "--out", type=output_file, help="NEW.toml (default: MODEL+EFFECT.toml beside it)"
+    )
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_model_add)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from types import SimpleNamespace
 
-from ballast.output import add_store_argument, emit_json
+from ballast.output import add_store_argument, emit_json, positive_float, positive_int
 from stages.beam import BeamSettings, update_beam
 from stages.modes import PRESETS, OmaSettings, identify
 from storage.delta import Store
@@ -98,23 +98,33 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="auto: every setting chosen from the record (default); paper: i = 7, orders up "
         "to 20, n_b = 70, at most 100 Hz",
     )
-    p.add_argument("--i", type=int, help="Toeplitz block rows (default: from the preset)")
-    p.add_argument("--order", type=int, help="largest model order (default: from the preset)")
+    p.add_argument("--i", type=positive_int, help="Toeplitz block rows (default: from the preset)")
     p.add_argument(
-        "--blocks", type=int, help="blocks for the uncertainty (default: from the preset)"
-    )
-    p.add_argument("--decimate", type=int, help="decimation factor (default: from the preset)")
-    p.add_argument(
-        "--f-min", type=float, help="lowest frequency of interest, Hz (default: the spectrum's)"
+        "--order", type=positive_int, help="largest model order (default: from the preset)"
     )
     p.add_argument(
-        "--f-max", type=float, help="highest frequency of interest, Hz (default: the spectrum's)"
+        "--blocks", type=positive_int, help="blocks for the uncertainty (default: from the preset)"
+    )
+    p.add_argument(
+        "--decimate", type=positive_int, help="decimation factor (default: from the preset)"
+    )
+    p.add_argument(
+        "--f-min",
+        type=positive_float,
+        help="lowest frequency of interest, Hz (default: the spectrum's)",
+    )
+    p.add_argument(
+        "--f-max",
+        type=positive_float,
+        help="highest frequency of interest, Hz (default: the spectrum's)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_oma)
     p = sub.add_parser("update-beam", help="EI of the equivalent beam from the bending modes")
     p.add_argument("campaign")
     add_store_argument(p)
-    p.add_argument("--modes", type=int, nargs="+", help="bending mode numbers to use (default all)")
+    p.add_argument(
+        "--modes", type=positive_int, nargs="+", help="bending mode numbers to use (default all)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_update_beam)

@@ -9,7 +9,15 @@ import numpy as np
 
 from ballast.commands import diagnose
 from ballast.commands.passages import find_passage, passage_case
-from ballast.output import InputError, add_store_argument, emit_json, progress_bar
+from ballast.model_checks import check_model
+from ballast.output import (
+    InputError,
+    SpeedGrid,
+    add_store_argument,
+    damping_ratio,
+    emit_json,
+    progress_bar,
+)
 from pipeline.physics import paper
 from pipeline.physics.effects import registered_effects
 from pipeline.physics.effects.contract import check_effect
@@ -43,6 +51,7 @@ def cmd_model_check(args: argparse.Namespace) -> int:
     """Validate a model file and print its version id and resolved parameters."""
     version = load_model_version(args.model)
     check_base(version.spec.base, str(args.model))
+    check_model(version, paper.paper_case().span_m)
     model = version.build(paper.paper_case()) if args.paper else None
     out = {
         "model": str(args.model),
@@ -149,12 +158,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     add_store_argument(p)
     p.add_argument("--model", type=Path, help="MODEL.toml (default: the base model)")
     p.add_argument(
-        "--zeta", type=float, nargs="+", help=f"damping ratios (default {DEFAULT_ZETAS})"
+        "--zeta", type=damping_ratio, nargs="+", help=f"damping ratios (default {DEFAULT_ZETAS})"
     )
     p.add_argument(
         "--speeds",
-        type=float,
         nargs=3,
+        action=SpeedGrid,
         metavar=("FROM", "TO", "STEP"),
         help="speed grid in km/h (default 5 1500 5)",
     )

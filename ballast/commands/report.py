@@ -8,7 +8,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ballast.output import add_store_argument, emit_json, progress_bar
+from ballast.output import (
+    add_store_argument,
+    emit_json,
+    output_file,
+    positive_float,
+    progress_bar,
+)
 from stages.report import ReportSettings, write_report
 from storage.delta import Store
 
@@ -38,9 +44,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="the campaign's HTML report (one self-contained file)")
     p.add_argument("campaign")
     add_store_argument(p)
-    p.add_argument("--out", required=True, help="report.html")
+    p.add_argument("--out", type=output_file, required=True, help="report.html")
     p.add_argument(
-        "--velocity-step", type=float, default=5.0, help="velocity study step, km/h (default 5)"
+        "--velocity-step",
+        type=positive_float,
+        default=5.0,
+        help="velocity study step, km/h (default 5)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_report)

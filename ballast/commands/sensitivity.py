@@ -7,7 +7,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ballast.output import InputError, add_store_argument, emit_json, progress_bar
+from ballast.output import (
+    InputError,
+    add_store_argument,
+    emit_json,
+    nonnegative_int,
+    positive_int,
+    power_of_two,
+    progress_bar,
+)
 from pipeline.signal.passage import PassageError
 from stages.jobs import PassageJob
 from stages.sensitivity import SensitivitySettings, sensitivity, sobol_runs
@@ -51,9 +59,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("campaign")
     p.add_argument("--passage", required=True, help="passage id")
     p.add_argument("--model", type=Path, required=True, help="MODEL.toml")
-    p.add_argument("--n", type=int, default=256, help="Saltelli base sample, a power of 2")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    p.add_argument("--n", type=power_of_two, default=256, help="Saltelli base sample, a power of 2")
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="processes (default: every CPU)"
+    )
     add_store_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_sensitivity)

@@ -134,11 +134,16 @@ def load_plugins(spec: ModelSpec) -> None:
         sys.modules[name] = module
         try:
             module_spec.loader.exec_module(module)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a plugin that exits must not end the run
             del sys.modules[name]
+            what = (
+                f"called sys.exit({exc.code!r})"
+                if isinstance(exc, SystemExit)
+                else f"failed: {exc!r}"
+            )
             raise ModelFileError(
-                f"{spec.path}: plugins: importing {rel!r} failed: {exc!r}"
-            ) from exc
+                f"{spec.path}: plugins: importing {rel!r} ({path}) {what}"
+            ) from None
 
 
 #: Base parameters that are physically positive (a stiffness).

@@ -74,7 +74,14 @@ def tiny_signals(n: int, seed: int = 0) -> list[np.ndarray]:
 
 @pytest.fixture
 def tiny_campaign(tmp_path: Path) -> Path:
-    folder = tmp_path / "tiny"
+    """The tiny campaign in a new folder ``tiny`` under the test's ``tmp_path``."""
+    return write_tiny_campaign(tmp_path)
+
+
+def write_tiny_campaign(parent: Path) -> Path:
+    """Write the tiny campaign (two laser passages, two accelerometer chains) to
+    ``parent/tiny``; returns that folder."""
+    folder = parent / "tiny"
     (folder / "laser").mkdir(parents=True)
     (folder / "accel").mkdir()
     (folder / "campaign.toml").write_text(MANIFEST)
