@@ -47,3 +47,20 @@ deployments:
     schedules:
       - cron: "0 3 * * 0"
     work_pool: *pool
+  # after each completed process-campaign run (flows/monitor.py TRIGGER, kept in step with it
+  # by tests/flows/test_monitor_deployment.py)
+  - name: ballast
+    entrypoint: flows.monitor:monitor_structure
+    work_pool: *pool
+    triggers:
+      - type: event
+        enabled: true
+        match:
+          prefect.resource.id: prefect.flow-run.*
+        match_related:
+          prefect.resource.role: flow
+          prefect.resource.name: process-campaign
+        expect:
+          - prefect.flow-run.Completed
+        parameters:
+          flow_run_id: "{{ event.resource.id }}"

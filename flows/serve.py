@@ -1,7 +1,8 @@
 """Serve the deployments from this process: ``python -m flows.serve`` or ``ballast serve``.
 
 Deployments (``FLOW/NAME``, ``NAME`` = ``ballast``): ``ingest-campaign``, ``identify-modes``,
-``update-beam``, ``process-passage``, ``process-campaign``, ``maintain-store``; plus
+``update-beam``, ``process-passage``, ``process-campaign``, ``maintain-store``,
+``monitor-structure`` (started by each completed ``process-campaign`` run: flows/monitor.py); plus
 ``process-campaign/watch``, which processes every campaign folder in the watched folder
 (``$BALLAST_CAMPAIGNS``, default ``./campaigns``) on a cron schedule (``$BALLAST_WATCH_CRON``,
 default every 30 minutes; already processed campaigns cost only their cache look-ups), and a
@@ -22,7 +23,10 @@ MAINTAIN_CRON = "0 3 * * 0"
 
 def deployments(campaigns: str | None = None, cron: str | None = None) -> list:
     """The runner deployments this process serves."""
+    from prefect.events import DeploymentEventTrigger
+
     from flows.campaign import process_campaign
+    from flows.monitor import TRIGGER, monitor_structure
     from flows.stage_flows import (
         identify_modes,
         ingest_campaign,
@@ -41,6 +45,7 @@ def deployments(campaigns: str | None = None, cron: str | None = None) -> list:
         process_campaign.to_deployment(NAME),
         process_campaign.to_deployment("watch", cron=cron, parameters={"campaign_dir": watched}),
         maintain_store.to_deployment(NAME, cron=MAINTAIN_CRON),
+        monitor_structure.to_deployment(NAME, triggers=[DeploymentEventTrigger(**TRIGGER)]),
     ]
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ballast.output import InputError, add_store_argument, emit_json
 from pipeline.monitoring.compare import ALPHA
@@ -52,7 +53,12 @@ def cmd_monitor(args: argparse.Namespace) -> int:
     if not 0 < args.alpha < 1:
         raise InputError(f"--alpha: a false-alarm level between 0 and 1, got {args.alpha}")
     settings = MonitorSettings(alpha=args.alpha, temperature=not args.no_temperature)
-    out = monitor(Store(args.store), args.structure, settings).as_json()
+    result = monitor(Store(args.store), args.structure, settings)
+    out = result.as_json()
+    if args.report:
+        from stages.report_monitor import write_monitor_page
+
+        out["report"] = str(write_monitor_page(result, Path(args.report)).resolve())
     if args.json:
         emit_json(out)
         return 0
@@ -61,6 +67,8 @@ def cmd_monitor(args: argparse.Namespace) -> int:
         how = f"{100 * t['slope_rel_per_K']:+.3f} %/K" if t["identified"] else "not identified"
         print(f"  temperature trend of {name}: {how} ({t['note']})")
     _print_changes(out)
+    if args.report:
+        print(f"monitoring page: {out['report']}")
     return 0
 
 
@@ -80,5 +88,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="ignore the manifests' deck temperatures (no temperature trend)",
     )
+    p.add_argument("--report", help="write the monitoring page (HTML) to this file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_monitor)

@@ -116,8 +116,8 @@ class PairResult:
     alpha : float
         The family-wise false-alarm level.
     environmental_possible : bool
-        A stiffness or frequency change was found with no temperature trend to test it
-        against: it could be environmental.
+        A named parameter with a temperature trend (the deck's EI) changed with no trend to
+        test it against: it could be environmental. A frequency that moved is only noted.
     """
 
     before: str
@@ -302,6 +302,9 @@ def compare_pair(
             + " changed with no temperature trend to test against "
             + _why_no_trend(a, b, trends, env[0])
         )
+    # a frequency's move alone does not make a named change environmental: the named
+    # parameters (the bearings, say) explain it
+    named_env = [p.name for p in params if p.name in env]
     return PairResult(
         before=a.campaign_id,
         after=b.campaign_id,
@@ -311,7 +314,7 @@ def compare_pair(
         z_crit=z_crit,
         alpha=alpha,
         notes=notes,
-        environmental_possible=bool(env),
+        environmental_possible=bool(named_env),
     )
 
 

@@ -11,8 +11,8 @@ import pytest
 
 from ballast.cli import main
 from pipeline.monitoring.estimates import COMPLIANCE, EI
+from stages.monitor import monitor
 from storage.delta import Store
-from storage.rows import latest_run
 from tests.monitoring._series import DATA, process, truth
 
 NAMES = ["c0", "c1", "c2"]
@@ -70,11 +70,13 @@ def test_without_the_temperature_the_change_could_be_environmental(store, capsys
     assert any("could be environmental" in n for n in first["notes"])
 
 
-def test_the_changes_table_carries_provenance(store, capsys):
-    monitor_json(capsys, store)
-    rows = latest_run(
-        Store(store).read("changes").to_pylist()
-    )  # this run's, not --no-temperature's
+def test_the_changes_table_carries_provenance(store):
+    result = monitor(Store(store), STRUCTURE)
+    # this settings' rows, not --no-temperature's (a re-run with the same content keeps the
+    # rows as they were, created_at included: Store.merge)
+    rows = [
+        r for r in Store(store).read("changes").to_pylist() if r["input_hash"] == result.input_hash
+    ]
     assert rows
     for r in rows:
         assert r["run_id"] and r["input_hash"] and r["code_version"] and r["created_at"]
@@ -107,3 +109,15 @@ def test_a_bad_date_is_refused_naming_the_key(tmp_path, capsys):
     rc = main(["ingest", str(folder), "--store", str(tmp_path / "s")])
     err = capsys.readouterr().err
     assert rc == 2 and "campaign.date" in err and "campaign.toml" in err
+
+
+def test_the_monitoring_page_shows_the_trends_and_the_changes(store, capsys, tmp_path):
+    page = tmp_path / "monitor.html"
+    out = monitor_json(capsys, store, "--report", str(page))
+    assert out["report"] == str(page.resolve())
+    text = page.read_text()
+    assert text.count("data:image/png;base64,") == 1
+    for c in out["campaigns"]:
+        assert c["campaign_id"] in text
+    assert "series-c1 -&gt; series-c2 (consecutive): changed: " + COMPLIANCE in text
+    assert "Temperature trends" in text and "%/K" in text

@@ -44,7 +44,8 @@ def test_the_generator_still_writes_what_is_committed(tmp_path):
         assert (tmp_path / c.name / rel).read_bytes() == (series.ROOT / c.name / rel).read_bytes()
     new = json.loads((tmp_path / c.name / "truth.json").read_text())
     old = json.loads((series.ROOT / c.name / "truth.json").read_text())
-    # the FE's eigenvectors may differ in the last bits between BLAS builds and threads
+    # the FE's eigenvectors may differ in the last bits between BLAS builds and threads (a
+    # shape's component at a node of the mode, 1e-10 of its unit peak, by 1e-10)
     assert _close(new, old)
 
 
@@ -54,5 +55,5 @@ def _close(a, b) -> bool:
     if isinstance(a, list):
         return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b, strict=True))
     if isinstance(a, float) and isinstance(b, float):
-        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9)
     return a == b
