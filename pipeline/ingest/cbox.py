@@ -23,6 +23,7 @@ from pipeline.ingest.records import (
     IngestError,
     ReadResult,
     Stream,
+    first_offset,
     read_file_bytes,
     sample_times_ns,
 )
@@ -362,6 +363,21 @@ def _repeat_finding(stream: str, repeated: int, identical: int, total: int) -> F
     )
 
 
+def _refuse_without_packet(path: Path, rel: str) -> None:
+    """Refuse a capture with no preamble anywhere, reading it in chunks (a 2 GiB file of
+    zeros in 4 MiB of memory, where :func:`parse_cbox` would hold all of it).
+
+    Raises
+    ------
+    IngestError
+        No ``SAEM`` in the file (naming its size), or it cannot be read.
+    """
+    if first_offset(path, rel, PREAMBLE) < 0:
+        size = path.stat().st_size
+        if size:
+            raise IngestError(f"{rel}: no C-Box packet found in {size} bytes (preamble 'SAEM')")
+
+
 def read_cbox(
     path: Path, lasers: dict[int, tuple[str, float]], *, rel: str | None = None
 ) -> ReadResult:
@@ -387,6 +403,7 @@ def read_cbox(
     if not sidecar_path.is_file():
         raise IngestError(f"{rel}: no sidecar {sidecar_path.name} beside the capture")
     sc = read_sidecar(sidecar_path)
+    _refuse_without_packet(path, rel)
     data = read_file_bytes(path, rel)
     first = data.find(PREAMBLE)
     if first >= 0 and first + HEADER.size <= len(data):

@@ -1,20 +1,27 @@
 """miniSEED 2.4 accelerometer records, through obspy (docs/formats.md section 4a).
 
 One stream per NSLC id, counts as recorded, m/s^2 through the manifest's sensitivity.  The
-record headers are scanned once more for what obspy's traces do not keep per record: the
-clock-locked flag and blockette 1001's timing quality.  Segments of one id are joined here, not
-by obspy's merge (which masks conflicts): a gap stays a gap (no rows for missing samples), an
-overlap whose samples are identical is merged, a conflicting one is an error.
+record headers are scanned first, from a read-only map of the file, for what obspy's traces do
+not keep per record (the clock-locked flag and blockette 1001's timing quality) and so that a
+file that stops being miniSEED at some byte is refused there before obspy decodes any of it.
+Segments of one id are joined here, not by obspy's merge (which masks conflicts): a gap stays a
+gap (no rows for missing samples), an overlap whose samples are identical is merged, a
+conflicting one is an error.
 
-:func:`read_miniseed` runs the steps: :func:`_obspy_read`, :func:`record_headers`,
-:func:`_file_findings`, :func:`_traces_by_id`, then one :func:`_accel_stream` per id.
+:func:`read_miniseed` runs the steps: :func:`mapped_file`, :func:`record_headers`,
+:func:`_obspy_read`, :func:`_file_findings`, :func:`_traces_by_id`, then one
+:func:`_accel_stream` per id.
 """
 
 from __future__ import annotations
 
+import mmap
+import os
 import struct
 import warnings
 from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +32,6 @@ from pipeline.ingest.records import (
     IngestError,
     ReadResult,
     Stream,
-    read_file_bytes,
     sample_times_ns,
 )
 
@@ -244,6 +250,31 @@ def join_segments(segments, fs: float, nslc: str, rel: str):
     return np.concatenate(times), np.concatenate(values), gaps, merged
 
 
+@contextmanager
+def mapped_file(path: Path, rel: str) -> Iterator[mmap.mmap]:
+    """The file's bytes mapped read-only: the header scan touches only the pages of the
+    headers, so a huge file (a sparse one, a disk image) costs no memory until obspy reads it.
+
+    Raises
+    ------
+    IngestError
+        The file cannot be read, or is empty.
+    """
+    try:
+        f = path.open("rb")
+    except OSError as exc:
+        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
+    with f:
+        if os.fstat(f.fileno()).st_size == 0:
+            raise IngestError(f"{rel}: the file is empty")
+        try:
+            data = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+        except OSError as exc:
+            raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
+        with data:
+            yield data
+
+
 def _obspy_read(path: Path, rel: str):
     """obspy's Stream of the file and the warnings obspy gave reading it.
 
@@ -458,10 +489,13 @@ def read_miniseed(
         manifest, or segments of one id with different rates.
     """
     rel = rel or path.name
-    data = read_file_bytes(path, rel)
-    st, caught = _obspy_read(path, rel)
-    headers = record_headers(data, rel)
-    findings = _file_findings(data, headers, caught, rel)
+    with mapped_file(path, rel) as data:
+        # every record header is checked before obspy reads the samples: a file that is not
+        # miniSEED from some byte on (a sparse file's hole, a disk image) is refused at that
+        # byte offset in milliseconds, where obspy would decode all of it first
+        headers = record_headers(data, rel)
+        st, caught = _obspy_read(path, rel)
+        findings = _file_findings(data, headers, caught, rel)
     streams = []
     for nslc, traces in sorted(_traces_by_id(st, sensors, rel).items()):
         stream, stream_findings = _accel_stream(nslc, traces, headers, sensors[nslc], rel)

@@ -7,6 +7,8 @@ Sample ``n`` of a stream that starts at ``t0`` with rate ``fs`` is at
 
 from __future__ import annotations
 
+import errno
+import os
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -52,6 +54,57 @@ def read_file_bytes(path, rel: str) -> bytes:
     if not data:
         raise IngestError(f"{rel}: the file is empty")
     return data
+
+
+def first_offset(path, rel: str, needle: bytes, chunk: int = 1 << 22) -> int:
+    """Byte offset of the first ``needle`` in a file, read in chunks (4 MiB of memory
+    whatever the file's size), a sparse file's holes skipped; -1 when it is not there.
+
+    A reader calls it before it reads a whole file, so a file that cannot be its format (a
+    2 GiB sparse file, zeros from some byte on) is refused in bounded memory.
+
+    Raises
+    ------
+    IngestError
+        The file cannot be read.
+    """
+    try:
+        with path.open("rb", buffering=0) as f:
+            return _scan(f, needle, chunk)
+    except OSError as exc:
+        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
+
+
+def _scan(f, needle: bytes, chunk: int) -> int:
+    """:func:`first_offset` on an open file."""
+    pos, tail = 0, b""
+    while True:
+        start = _next_data(f, pos, needle)
+        if start < 0:
+            return -1
+        if start != pos:  # a hole between: zeros, which no needle without a NUL spans
+            pos, tail = start, b""
+        f.seek(pos)
+        block = f.read(chunk)
+        if not block:
+            return -1
+        buf = tail + block
+        at = buf.find(needle)
+        if at >= 0:
+            return pos - len(tail) + at
+        tail = buf[-(len(needle) - 1) :] if len(needle) > 1 else b""
+        pos += len(block)
+
+
+def _next_data(f, pos: int, needle: bytes) -> int:
+    """``pos``, or where data starts again after a hole at ``pos`` (holes read as zeros, so
+    they hold no needle without a NUL); -1 when only a hole is left."""
+    if b"\0" in needle or not hasattr(os, "SEEK_DATA"):
+        return pos
+    try:
+        return os.lseek(f.fileno(), pos, os.SEEK_DATA)
+    except OSError as exc:
+        return -1 if exc.errno == errno.ENXIO else pos
 
 
 def datetime_ns(dt) -> int:

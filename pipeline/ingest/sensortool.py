@@ -26,7 +26,14 @@ import numpy as np
 
 from pipeline.ingest.cbox import parse_utc_ns
 from pipeline.ingest.optoncdt import CODE_BITS, ERRORS, FIRST_ERROR, RESERVE_MAX, mm_to_code
-from pipeline.ingest.records import Finding, IngestError, ReadResult, Stream, sample_times_ns
+from pipeline.ingest.records import (
+    Finding,
+    IngestError,
+    ReadResult,
+    Stream,
+    first_offset,
+    sample_times_ns,
+)
 
 EPOCH = "epoch time (ms)"
 DISTANCE = re.compile(r"^distance(\d+)\s*\(mm\)$")
@@ -149,8 +156,15 @@ def _read_lines(path: Path, rel: str) -> list[str]:
     Raises
     ------
     IngestError
-        The file cannot be read, is not UTF-8 (naming the byte offset) or is empty.
+        The file cannot be read, holds a NUL byte (no export does; a sparse file's hole, found
+        in chunks before the whole file is read), is not UTF-8 (naming the byte offset) or is
+        empty.
     """
+    nul = first_offset(path, rel, b"\0")
+    if nul >= 0:
+        raise IngestError(
+            f"{rel}: not text: a NUL byte at byte offset {nul} (a sparse or damaged file?)"
+        )
     try:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
