@@ -23,6 +23,7 @@ gone would make a new run skip its writes). See docs/operations.md, "The local s
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import secrets
@@ -51,6 +52,36 @@ OWN_PREFIXES = ("PREFECT_", "AWS_", "BALLAST_")
 
 class StackError(RuntimeError):
     """A service could not be started (the message names it and its log)."""
+
+
+#: the modules ``up`` needs from the ``[stack]`` extra: always, and with Dask workers
+STACK_MODULES = ("boto3", "moto.server")
+DASK_MODULES = ("distributed", "prefect_dask")
+
+
+def _importable(name: str) -> bool:
+    """Whether a module can be found (its parent package imports) without importing it."""
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):  # a parent that fails to import, a blocked module
+        return False
+
+
+def require_extra(dask_workers: int) -> None:
+    """Refuse ``up`` before anything starts when the ``[stack]`` extra is not installed.
+
+    Raises
+    ------
+    StackError
+        A module of the extra is missing (naming it and the extra to install).
+    """
+    names = STACK_MODULES + (DASK_MODULES if dask_workers else ())
+    missing = [n for n in names if not _importable(n)]
+    if missing:
+        raise StackError(
+            f"the [stack] extra is not installed (no module {', '.join(map(repr, missing))}): "
+            "pip install -e '.[stack]'; nothing was started"
+        )
 
 
 def free_port() -> int:
@@ -453,7 +484,8 @@ def up(
 
     ``dask_workers`` 0 runs no Dask (the worker's flow runs use threads), ``ui`` serves the
     Prefect UI, ``install`` allows ``apt-get install postgresql``, ``paused`` deploys with
-    every schedule paused."""
+    every schedule paused. Without the ``[stack]`` extra nothing starts (StackError)."""
+    require_extra(dask_workers)
     if any(alive(s) for s in load(state).get("services", {}).values()):
         raise StackError(f"a stack is already running from {state}: run 'down' first")
     for sub in ("logs", "files", "home"):  # the last stack's: its store is gone with it
