@@ -468,13 +468,27 @@ def _refit_pairs(
     for cand, refit in zip(pairs, map_calls(calls, workers), strict=True):
         judge.pair(cand, refit)
     if not judge.complete:
+        _global_pairs(model, record, values, pairs, judge, seed, workers)
+    return pairs
+
+
+def _global_pairs(model, record, values, pairs: list[Candidate], judge: _Judge, seed, workers):
+    """The pairs' global refits, best local refit first, ``workers`` at a time, until one
+    brings the record within COMPLETE_RATIO of the noise floor: each costs tens of local
+    searches, and a pair whose local refit stopped nearer the noise is the likelier to be
+    complete once out of its basin."""
+    order = sorted(pairs, key=lambda c: c.refit_error if math.isfinite(c.refit_error) else math.inf)
+    step = max(int(workers), 1)
+    for i in range(0, len(order), step):
+        batch = order[i : i + step]
         calls = [
-            partial(global_refit, model, effects_of(c.effect), record, values, seed) for c in pairs
+            partial(global_refit, model, effects_of(c.effect), record, values, seed) for c in batch
         ]
-        for cand, wide in zip(pairs, map_calls(calls, workers), strict=True):
+        for cand, wide in zip(batch, map_calls(calls, workers), strict=True):
             if wide.error < cand.refit_error:
                 judge.pair(cand, wide)
-    return pairs
+        if judge.complete:
+            return
 
 
 def _reason(judge: _Judge, windows, bands) -> tuple[str, str]:

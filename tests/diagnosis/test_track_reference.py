@@ -16,6 +16,7 @@ import pytest
 from pipeline.calibration.fit import calibrate
 from pipeline.diagnosis.diagnose import COMPLETE_RATIO, diagnose, effects_of
 from pipeline.diagnosis.loop import version_from_text
+from tests.support.reference_cases import HELD_RTOL, held_at_truth
 from tests.support.track_cases import BASE_TOML, cases, open_case, run_loop
 
 #: effects every case's record holds by construction (the real axles, the continuous track)
@@ -58,3 +59,7 @@ def test_the_loop_on_the_track_reference_set(name, tmp_path):
         assert values["elastic_bearings.compliance_m_N"] == pytest.approx(
             truth["elastic_bearings.compliance_m_N"], rel=0.1
         )
+    # the search reached its optimum: no parameter held at its true value does better
+    held = held_at_truth(rounds[-1].model, tc, rounds[-1].calibration)
+    last_error = rounds[-1].calibration.error
+    assert all(last_error <= e * (1 + HELD_RTOL) for e in held.values()), (last_error, held)
