@@ -7,9 +7,12 @@ shapes (:func:`pipeline.monitoring.estimates.track_modes`), redoes beam updating
 (:func:`stages.beam.update_beam_from_modes`, the same pure function ``update-beam`` runs; where
 the identification numbered a spurious pole in a mode's place, the campaign's notes say so and
 its EI and supports finding differ from those ``update-beam`` wrote), and hands the estimates
-to :func:`pipeline.monitoring.compare.compare_campaigns`. The ``changes`` rows carry the
-provenance of every campaign compared (their identifications' input hashes, hashed together
-with the settings).
+to :func:`pipeline.monitoring.compare.compare_campaigns`. Where both campaigns of a
+consecutive pair have a passage in the store (their manifests' first passage, by id), the
+earlier campaign's beam is aligned on both passages
+(:func:`pipeline.monitoring.passages.passage_evidence`) and the pair's notes say whether the
+passage agrees with the modes. The ``changes`` rows carry the provenance of every campaign
+compared (their identifications' input hashes, hashed together with the settings).
 """
 
 from __future__ import annotations
@@ -28,8 +31,11 @@ from pipeline.monitoring.estimates import (
     pinned_ei_value,
     track_modes,
 )
+from pipeline.monitoring.passages import Passage, passage_evidence
+from pipeline.signal.passage import PassageError
 from stages.beam import ModeMismatch, update_beam_from_modes
 from stages.errors import StageInputError
+from stages.jobs import read_record
 from storage.delta import Store
 from storage.raw import NotInStore, campaign_manifest
 from storage.results import identified_bending, result_rows
@@ -45,10 +51,14 @@ class MonitorSettings:
         Family-wise false-alarm level per pair of campaigns, over the named parameters.
     temperature : bool
         Fit the temperature trend where the manifests give the deck's temperature.
+    passages : bool
+        Add the passage evidence of each consecutive pair whose campaigns have a passage
+        (two local fits a pair, seconds each).
     """
 
     alpha: float = ALPHA
     temperature: bool = True
+    passages: bool = True
 
 
 @dataclass
@@ -116,6 +126,34 @@ def _pinned_ei(update, bending: list[dict]) -> Value:
         [m["f_std_Hz"] for m in used],
         update.residuals,
     )
+
+
+def _passage(store: Store, cid: str, manifest) -> Passage | str:
+    """The campaign's first passage (by id) with its record, or why there is none."""
+    if not manifest.passages:
+        return f"{cid} has no passage in its manifest"
+    passage = min(manifest.passages, key=lambda p: p.id)
+    try:
+        record = read_record(store, cid, manifest, passage)
+    except (NotInStore, PassageError) as exc:
+        return f"{cid}'s passage {passage.id}: {exc}"
+    return Passage(cid, passage.id, manifest, record)
+
+
+def add_passage_evidence(store: Store, found: list, estimates: list, mon: Monitoring) -> None:
+    """Each consecutive pair's passage evidence and its note (or why there is none)."""
+    passages = {cid: _passage(store, cid, m) for cid, m in found}
+    by_id = {e.campaign_id: e for e in estimates}
+    for pair in mon.pairs:
+        if pair.kind != "consecutive":
+            continue
+        own, new = passages[pair.before], passages[pair.after]
+        missing = [x for x in (own, new) if isinstance(x, str)]
+        if missing:
+            pair.notes.append("no passage evidence: " + "; ".join(missing))
+            continue
+        pair.passage = passage_evidence(pair, by_id[pair.before], own, new)
+        pair.notes.append(pair.passage.note(pair.changed))
 
 
 def _input_hash(estimates: list[CampaignEstimate], settings: MonitorSettings) -> str:
@@ -187,6 +225,8 @@ def monitor(
     except (NotInStore, ModeMismatch) as exc:
         raise StageInputError(str(exc)) from None
     mon = compare_campaigns(estimates, alpha=settings.alpha, temperature=settings.temperature)
+    if settings.passages:
+        add_passage_evidence(store, found, estimates, mon)
     result = MonitorResult(structure, mon, 0, _input_hash(estimates, settings))
     result.rows_written = write_changes(store, result, run_id)
     return result

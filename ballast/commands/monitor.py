@@ -52,7 +52,9 @@ def cmd_monitor(args: argparse.Namespace) -> int:
     """Compare every campaign of a structure; writes ``results/changes``."""
     if not 0 < args.alpha < 1:
         raise InputError(f"--alpha: a false-alarm level between 0 and 1, got {args.alpha}")
-    settings = MonitorSettings(alpha=args.alpha, temperature=not args.no_temperature)
+    settings = MonitorSettings(
+        alpha=args.alpha, temperature=not args.no_temperature, passages=not args.no_passages
+    )
     result = monitor(Store(args.store), args.structure, settings)
     out = result.as_json()
     if args.report:
@@ -87,6 +89,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--no-temperature",
         action="store_true",
         help="ignore the manifests' deck temperatures (no temperature trend)",
+    )
+    p.add_argument(
+        "--no-passages",
+        action="store_true",
+        help="skip the passage evidence (the earlier campaign's beam on the later's passage)",
     )
     p.add_argument("--report", help="write the monitoring page (HTML) to this file")
     p.add_argument("--json", action="store_true", help="print one JSON object")

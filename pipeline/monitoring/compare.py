@@ -118,6 +118,9 @@ class PairResult:
     environmental_possible : bool
         A named parameter with a temperature trend (the deck's EI) changed with no trend to
         test it against: it could be environmental. A frequency that moved is only noted.
+    passage : PassageEvidence or None
+        The earlier campaign's beam on the later campaign's passage
+        (:mod:`pipeline.monitoring.passages`), where both campaigns have one.
     """
 
     before: str
@@ -129,6 +132,7 @@ class PairResult:
     alpha: float
     notes: list[str] = field(default_factory=list)
     environmental_possible: bool = False
+    passage: object | None = None
 
     @property
     def changed(self) -> list[str]:
@@ -154,6 +158,7 @@ class PairResult:
             "environmental_possible": self.environmental_possible,
             "params": [p.as_json() for p in self.params],
             "evidence": [p.as_json() for p in self.evidence],
+            "passage": None if self.passage is None else self.passage.as_json(self.changed),
             "notes": self.notes,
         }
 

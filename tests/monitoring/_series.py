@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from pipeline.monitoring.estimates import COMPLIANCE, EI, ZETA
 from stages.beam import update_beam
 from stages.ingest import ingest
 from stages.modes import identify
@@ -29,3 +30,17 @@ def process(store: Store, folders: list[Path], *, beam: bool = True) -> list[str
 
 def truth(name: str, root: Path = DATA) -> dict:
     return json.loads((root / name / "truth.json").read_text())
+
+
+def structural_changes(a: dict, b: dict) -> list[str]:
+    """The named parameters whose true value differs between two truth files, temperature
+    aside (the deck's EI at the reference temperature)."""
+    pa, pb = a["physics"], b["physics"]
+    out = []
+    if abs(pb["deck_EI_at_T_ref_Nm2"] / pa["deck_EI_at_T_ref_Nm2"] - 1) > 1e-6:
+        out.append(EI)
+    if a["params"][COMPLIANCE] != b["params"][COMPLIANCE]:
+        out.append(COMPLIANCE)
+    if a["params"][ZETA] != b["params"][ZETA]:
+        out.append(ZETA)
+    return out

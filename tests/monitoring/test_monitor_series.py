@@ -1,6 +1,7 @@
 """The whole series (six campaigns) and ten unchanged pairs through ingest, modes, beam updating
-and ``ballast monitor`` (slow: about 25 s a campaign). What should be named comes from the
-generator's truth files, not from this file."""
+and ``ballast monitor`` (slow: about 25 s a campaign), and the series with its passages (the
+passage evidence of every consecutive pair). What should be named comes from the generator's
+truth files, not from this file."""
 
 from __future__ import annotations
 
@@ -9,10 +10,13 @@ import json
 import pytest
 
 from ballast.cli import main
+from pipeline.diagnosis.diagnose import COMPLETE_RATIO
 from pipeline.monitoring.compare import ALPHA
-from pipeline.monitoring.estimates import COMPLIANCE, EI, ZETA
+from pipeline.monitoring.estimates import COMPLIANCE, EI
+from stages.monitor import monitor
 from storage.delta import Store
-from tests.monitoring._series import DATA, process, truth
+from tests.monitoring._series import DATA, process, structural_changes, truth
+from tests.monitoring.series_passages import passage_campaign
 from tests.track_reference import series
 
 pytestmark = pytest.mark.slow
@@ -25,20 +29,6 @@ def monitor_json(capsys, store, structure, *extra) -> dict:
     out, err = capsys.readouterr()
     assert rc == 0, err
     return json.loads(out)
-
-
-def structural_changes(a: dict, b: dict) -> list[str]:
-    """The named parameters whose true value differs between two truth files, temperature
-    aside (the deck's EI at the reference temperature)."""
-    pa, pb = a["physics"], b["physics"]
-    out = []
-    if abs(pb["deck_EI_at_T_ref_Nm2"] / pa["deck_EI_at_T_ref_Nm2"] - 1) > 1e-6:
-        out.append(EI)
-    if a["params"][COMPLIANCE] != b["params"][COMPLIANCE]:
-        out.append(COMPLIANCE)
-    if a["params"][ZETA] != b["params"][ZETA]:
-        out.append(ZETA)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +70,23 @@ def test_false_alarms_over_unchanged_pairs(tmp_path, capsys):
         out = monitor_json(capsys, store, f"series-pair-{k:02d}")
         alarms += [p for p in out["changes"] if p["verdict"] != "none"]
     assert len(alarms) / N_PAIRS <= ALPHA, alarms
+
+
+@pytest.fixture(scope="module")
+def passage_store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("series-passages")
+    folders = [passage_campaign(n, root / "campaigns") for n in NAMES]
+    process(Store(root / "store"), folders, beam=False)
+    return Store(root / "store")
+
+
+def test_every_passage_agrees_with_the_truth(passage_store):
+    ids = {f"series-{n}": n for n in NAMES}
+    pairs = monitor(passage_store, series.STRUCTURE_ID).monitoring.pairs
+    consecutive = [p for p in pairs if p.kind == "consecutive"]
+    assert len(consecutive) == len(NAMES) - 1
+    for pair in consecutive:
+        true = structural_changes(truth(ids[pair.before]), truth(ids[pair.after]))
+        assert pair.passage.own.ratio < COMPLETE_RATIO, pair.notes
+        assert pair.passage.changed == bool(true), pair.notes
+        assert any(n.startswith("passage evidence agrees") for n in pair.notes), pair.notes
