@@ -73,6 +73,7 @@ def _against_truth(out: dict) -> dict:
                 "campaign": c["campaign_id"],
                 "supports": c["supports"],
                 "EI_Nm2": c["EI_Nm2"],
+                "EI_std_Nm2": c["EI_Nm2_std"],
                 "EI_true_Nm2": p[EI],
                 "EI_error": c["EI_Nm2"] / p[EI] - 1,
                 "compliance_m_N": comp,
@@ -92,7 +93,11 @@ def _against_truth(out: dict) -> dict:
         }
         for q in out["changes"]
     ]
-    return {"campaigns": campaigns, "pairs": pairs}
+    trends = {
+        k: {x: t[x] for x in ("identified", "slope_per_K", "slope_std_per_K", "change_points")}
+        for k, t in out["trends"].items()
+    }
+    return {"campaigns": campaigns, "pairs": pairs, "trends": trends}
 
 
 def _passage(p: dict | None) -> dict:
@@ -144,6 +149,7 @@ def main() -> None:
         print(f"  {c}")
     for p in result["found"]["pairs"]:
         print(f"  {p}")
+    print(f"  trends: {result['found']['trends']}")
 
 
 if __name__ == "__main__":

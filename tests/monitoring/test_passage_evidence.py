@@ -40,12 +40,13 @@ def test_the_earlier_beam_explains_its_own_passage_to_the_noise(pair):
 
 
 def test_the_bearings_show_on_the_new_passage_and_agree_with_the_modes(pair):
-    true = structural_changes(truth(NAMES[0]), truth(NAMES[1]))
-    # two campaigns give no temperature trend: the deck's EI, 7 K colder, is named as
-    # possibly environmental beside the true change
-    extra = set(pair.changed) - set(true)
-    assert set(true) <= set(pair.changed) and extra <= {EI}
-    assert pair.environmental_possible or not extra
+    a, b = truth(NAMES[0]), truth(NAMES[1])
+    true = structural_changes(a, b)
+    # two campaigns give no temperature trend: the deck's EI, 7 K colder (2.1 %, many sigmas
+    # of the change), is named as possibly environmental beside the true change
+    ei = next(p for p in pair.params if p.name == EI)
+    assert abs(b["params"][EI] - a["params"][EI]) > 2 * pair.z_crit * ei.delta_std
+    assert set(pair.changed) == {*true, EI} and pair.environmental_possible
     assert pair.passage.changed == bool(true)
     # a settlement while the train is on the span (ElasticBearings.signature)
     assert pair.passage.where()[1] == "quasi_static"
