@@ -80,7 +80,8 @@ def modes_below(system: System, a: np.ndarray, g: np.ndarray, f_max_Hz: float) -
     """The modal form of ``z' = A z + G u`` (``A``, ``G`` of
     :func:`pipeline.physics.lti.state_matrices` for ``system``) with every mode up to
     ``f_max_Hz`` (Hz, on ``|lam|``) and the static remainder in ``ModalForm.residual``; None
-    where the system is small or the modes below ``f_max_Hz`` are nearly all of them."""
+    where the system is small, the modes below ``f_max_Hz`` are nearly all of them, or the
+    vectors found are not independent (then the dense form decides)."""
     n = system.n_dofs
     if 2 * n < MIN_STATES:
         return None
@@ -94,8 +95,13 @@ def modes_below(system: System, a: np.ndarray, g: np.ndarray, f_max_Hz: float) -
     x, v = z_all[:n], z_all[n:]
     # B z = [K x; -M v]: the left eigenvectors, so P = Z^T B Z and Z^T B G = -v^T L
     p = x.T @ system.K @ x - v.T @ system.M @ v
-    b_all = np.linalg.solve(p, -(v.T @ system.load_matrix()))
-    left = np.linalg.solve(p, np.hstack([(system.K @ x).T, -(system.M @ v).T]))
+    try:
+        b_all = np.linalg.solve(p, -(v.T @ system.load_matrix()))
+        left = np.linalg.solve(p, np.hstack([(system.K @ x).T, -(system.M @ v).T]))
+    except np.linalg.LinAlgError:
+        # the vectors found are not independent: no partial form, the dense one decides (a
+        # nearly dependent set passes here and fails on ModalForm.cond)
+        return None
     kept = len(lam_c)
     keep = np.r_[np.arange(kept), 2 * kept + np.arange(len(lam_r))]
     static_all = -scipy.linalg.lu_solve(a_lu, g, check_finite=False)

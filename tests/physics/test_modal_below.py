@@ -61,3 +61,28 @@ def test_a_small_system_keeps_the_dense_form():
     system = Model(paper.paper_case(), ["bridge_damping"]).system()
     a, g = state_matrices(system)
     assert modes_below(system, a, g, FAST[0]) is None
+
+
+def test_dependent_vectors_fall_back_to_the_dense_form(monkeypatch):
+    """Vectors that are not independent make ``Z^T B Z`` exactly singular (met in a
+    calibration's global search on the held track with damping; here a null vector beside the
+    modes): no partial form, and the solver's response is the dense form's (a nearly singular
+    one is caught by the form's condition number, ``ModalForm.cond``)."""
+    import pipeline.physics.modal_below as mb
+
+    found = mb._smallest
+
+    def twice(*args):
+        lam, z = found(*args)
+        first = np.flatnonzero(lam.imag > 0)[:1]  # one that is kept as its pair's half
+        return np.r_[lam, lam[first]], np.hstack([z, np.zeros_like(z[:, first])])
+
+    monkeypatch.setattr(mb, "_smallest", twice)
+    system = held_model().system()
+    a, g = state_matrices(system)
+    assert modes_below(system, a, g, FAST[0]) is None
+    model = held_model().with_truncation(FAST)
+    fallback = model.simulate(T)[0]
+    monkeypatch.setattr(lti, "modes_below", lambda *a: None)
+    dense = model.with_truncation(FAST).simulate(T)[0]
+    np.testing.assert_array_equal(fallback, dense)
