@@ -70,10 +70,11 @@ def manifest_fragment(n_samples: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_passage(c: series.Campaign, root: Path = ROOT) -> dict:
-    """Write the campaign's passage under ``root / c.name``; returns its truth."""
+def write_passage(c: series.Campaign, root: Path = ROOT, w: np.ndarray | None = None) -> dict:
+    """Write the campaign's passage under ``root / c.name``; returns its truth. ``w``: the
+    noise-free deflection (m) when it is already computed for this structure."""
     t0 = time.time()
-    w = noise_free(c)
+    w = noise_free(c) if w is None else w
     case = generate.Case(c.name, noise="pink", seed=c.seed + SEED_OFFSET)
     rng = np.random.default_rng(case.seed)
     codes = generate.laser_codes(case, w, rng)
@@ -95,15 +96,29 @@ def write_passage(c: series.Campaign, root: Path = ROOT) -> dict:
     return truth
 
 
-def passage_campaign(name: str, dest: Path) -> Path:
-    """The series campaign ``name`` with its passage: a copy of its folder under ``dest``
-    with ``laser/P1.csv`` and the lasers, passage and train in ``campaign.toml``."""
+def unchanged_pair_passages(pairs: list[tuple[series.Campaign, ...]], root: Path) -> None:
+    """A passage for every campaign of the unchanged pairs (:func:`series.unchanged_pair`)
+    under ``root``: one FE run of their shared state, each campaign's own noise seed."""
+    cs = [c for pair in pairs for c in pair]
+    if any(c.structure() != cs[0].structure() for c in cs):
+        raise ValueError("the campaigns do not share one state")
+    w = noise_free(cs[0])
+    for c in cs:
+        write_passage(c, root, w)
+
+
+def passage_campaign(
+    name: str, dest: Path, campaigns: Path = series.ROOT, passages: Path = ROOT
+) -> Path:
+    """The campaign ``name`` (under ``campaigns``) with its passage (under ``passages``): a
+    copy of its folder under ``dest`` with ``laser/P1.csv`` and the lasers, passage and train
+    in ``campaign.toml``."""
     folder = dest / name / "campaign"
-    shutil.copytree(series.ROOT / name / "campaign", folder)
+    shutil.copytree(campaigns / name / "campaign", folder)
     (folder / "laser").mkdir()
-    shutil.copyfile(ROOT / name / "P1.csv", folder / "laser" / "P1.csv")
+    shutil.copyfile(passages / name / "P1.csv", folder / "laser" / "P1.csv")
     toml = folder / "campaign.toml"
-    toml.write_text(toml.read_text() + "\n" + (ROOT / name / "lasers.toml").read_text())
+    toml.write_text(toml.read_text() + "\n" + (passages / name / "lasers.toml").read_text())
     return folder
 
 

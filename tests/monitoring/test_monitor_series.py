@@ -16,7 +16,7 @@ from pipeline.monitoring.estimates import COMPLIANCE, EI
 from stages.monitor import monitor
 from storage.delta import Store
 from tests.monitoring._series import DATA, process, structural_changes, truth
-from tests.monitoring.series_passages import passage_campaign
+from tests.monitoring.series_passages import passage_campaign, unchanged_pair_passages
 from tests.track_reference import series
 
 pytestmark = pytest.mark.slow
@@ -57,19 +57,27 @@ def test_the_hot_day_could_be_environmental_without_the_temperature(store, capsy
     assert last["changed"] == [EI] and last["environmental_possible"]
 
 
-def test_false_alarms_over_unchanged_pairs(tmp_path, capsys):
+def test_false_alarms_over_unchanged_pairs(tmp_path):
+    """Ten unchanged pairs with their passages (one FE run, each campaign its own noise): the
+    modes name nothing and the passages add less than the threshold, in each."""
     root, store = tmp_path / "pairs", tmp_path / "store"
-    folders = []
-    for k in range(N_PAIRS):
-        for c in series.unchanged_pair(k):
-            series.write_campaign(c, root)
-            folders.append(root / c.name / "campaign")
+    pairs = [series.unchanged_pair(k) for k in range(N_PAIRS)]
+    for c in (c for pair in pairs for c in pair):
+        series.write_campaign(c, root)
+    unchanged_pair_passages(pairs, tmp_path / "passages")
+    folders = [
+        passage_campaign(c.name, tmp_path / "with", root, tmp_path / "passages")
+        for pair in pairs
+        for c in pair
+    ]
     process(Store(store), folders, beam=False)
-    alarms = []
+    alarms, passage_alarms = [], []
     for k in range(N_PAIRS):
-        out = monitor_json(capsys, store, f"series-pair-{k:02d}")
-        alarms += [p for p in out["changes"] if p["verdict"] != "none"]
+        (pair,) = monitor(Store(store), f"series-pair-{k:02d}").monitoring.pairs
+        alarms += [pair.as_json()] if pair.verdict != "none" else []
+        passage_alarms += [pair.notes] if pair.passage.changed else []
     assert len(alarms) / N_PAIRS <= ALPHA, alarms
+    assert len(passage_alarms) / N_PAIRS <= ALPHA, passage_alarms
 
 
 @pytest.fixture(scope="module")
