@@ -3,7 +3,7 @@
 update-beam`` into one store, then ``ballast monitor``; the baseline in the same run is the
 per-campaign ``update-beam`` the monitor replaces (what a user reads side by side today). The
 monitor runs twice: ``--no-passages`` (the modal comparison alone), then with the passage
-evidence (the earlier campaign's beam aligned on both passages of each consecutive pair).
+evidence (the earlier campaign's beam aligned on both passages of every pair).
 
 The series is tests/track_reference/series.py's (independent FE, 10 minutes of ambient record
 per campaign); each campaign folder carries its passage (tests/monitoring/passage_data, one

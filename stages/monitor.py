@@ -7,9 +7,9 @@ shapes (:func:`pipeline.monitoring.estimates.track_modes`), redoes beam updating
 (:func:`stages.beam.update_beam_from_modes`, the same pure function ``update-beam`` runs; where
 the identification numbered a spurious pole in a mode's place, the campaign's notes say so and
 its EI and supports finding differ from those ``update-beam`` wrote), and hands the estimates
-to :func:`pipeline.monitoring.compare.compare_campaigns`. Where both campaigns of a
-consecutive pair have a passage in the store (their manifests' first passage, by id), the
-earlier campaign's beam is aligned on both passages
+to :func:`pipeline.monitoring.compare.compare_campaigns`. Where both campaigns of a pair
+(consecutive, or against the first) have a passage in the store (their manifests' first
+passage, by id), the earlier campaign's beam is aligned on both passages
 (:func:`pipeline.monitoring.passages.passage_evidence`) and the pair's notes say whether the
 passage agrees with the modes. The ``changes`` rows carry the provenance of every campaign
 compared (their identifications' input hashes, hashed together with the settings).
@@ -52,7 +52,7 @@ class MonitorSettings:
     temperature : bool
         Fit the temperature trend where the manifests give the deck's temperature.
     passages : bool
-        Add the passage evidence of each consecutive pair whose campaigns have a passage
+        Add the passage evidence of each pair whose campaigns both have a passage
         (two local fits a pair, seconds each).
     """
 
@@ -141,12 +141,10 @@ def _passage(store: Store, cid: str, manifest) -> Passage | str:
 
 
 def add_passage_evidence(store: Store, found: list, estimates: list, mon: Monitoring) -> None:
-    """Each consecutive pair's passage evidence and its note (or why there is none)."""
+    """Each pair's passage evidence and its note (or why there is none)."""
     passages = {cid: _passage(store, cid, m) for cid, m in found}
     by_id = {e.campaign_id: e for e in estimates}
     for pair in mon.pairs:
-        if pair.kind != "consecutive":
-            continue
         own, new = passages[pair.before], passages[pair.after]
         missing = [x for x in (own, new) if isinstance(x, str)]
         if missing:

@@ -1,6 +1,6 @@
 """The whole series (six campaigns) and ten unchanged pairs through ingest, modes, beam updating
 and ``ballast monitor`` (slow: about 25 s a campaign), and the series with its passages (the
-passage evidence of every consecutive pair). What should be named comes from the generator's
+passage evidence of every pair). What should be named comes from the generator's
 truth files, not from this file."""
 
 from __future__ import annotations
@@ -91,9 +91,9 @@ def passage_store(tmp_path_factory):
 def test_every_passage_agrees_with_the_truth(passage_store):
     ids = {f"series-{n}": n for n in NAMES}
     pairs = monitor(passage_store, series.STRUCTURE_ID).monitoring.pairs
-    consecutive = [p for p in pairs if p.kind == "consecutive"]
-    assert len(consecutive) == len(NAMES) - 1
-    for pair in consecutive:
+    # consecutive pairs and each against the first
+    assert len(pairs) == 2 * len(NAMES) - 3
+    for pair in pairs:
         true = structural_changes(truth(ids[pair.before]), truth(ids[pair.after]))
         assert pair.passage.own.ratio < COMPLETE_RATIO, pair.notes
         assert pair.passage.changed == bool(true), pair.notes
