@@ -173,7 +173,7 @@ def _rows(structure: str, pair: PairResult) -> list[dict]:
         "alpha": pair.alpha,
         "z_crit": pair.z_crit,
     }
-    return [
+    rows = [
         {
             **common,
             **{k: v for k, v in p.as_json().items() if k not in ("name",)},
@@ -182,6 +182,28 @@ def _rows(structure: str, pair: PairResult) -> list[dict]:
         }
         for p in pair.params + pair.evidence
     ]
+    return rows + ([{**common, **_passage_row(pair.passage)}] if pair.passage else [])
+
+
+PASSAGE_PARAM = "passage.excess_floors"
+"""The ``changes`` row of a pair's passage evidence (docs/monitoring.md)."""
+
+
+def _passage_row(ev) -> dict:
+    """``before``/``after``: the earlier beam's error over the noise floor on its own passage and
+    on the later one; ``delta``: the excess in floors, tested against one floor."""
+    return {
+        "param": PASSAGE_PARAM,
+        "named": False,
+        "unit": "noise floors",
+        "before": ev.own.ratio,
+        "after": ev.new.ratio,
+        "delta": ev.excess,
+        "delta_std": 1.0,
+        "temperature_part": 0.0,
+        "z": ev.excess,
+        "real": ev.changed,
+    }
 
 
 def write_changes(store: Store, result: MonitorResult, run_id: str) -> int:

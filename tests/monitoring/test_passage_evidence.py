@@ -10,7 +10,7 @@ import pytest
 from pipeline.diagnosis.diagnose import COMPLETE_RATIO
 from pipeline.monitoring.estimates import EI
 from pipeline.monitoring.passages import EXCESS_FLOORS, BeamState, PassageEvidence, PassageFit
-from stages.monitor import MonitorSettings, monitor
+from stages.monitor import PASSAGE_PARAM, MonitorSettings, monitor
 from storage.delta import Store
 from tests.monitoring._series import process, structural_changes, truth
 from tests.monitoring.series_passages import passage_campaign
@@ -28,8 +28,13 @@ def store(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def pair(store):
-    (only,) = monitor(store, series.STRUCTURE_ID).monitoring.pairs
+def result(store):
+    return monitor(store, series.STRUCTURE_ID)
+
+
+@pytest.fixture(scope="module")
+def pair(result):
+    (only,) = result.monitoring.pairs
     return only
 
 
@@ -52,6 +57,16 @@ def test_the_bearings_show_on_the_new_passage_and_agree_with_the_modes(pair):
     assert pair.passage.where()[1] == "quasi_static"
     assert any(n.startswith("passage evidence agrees (a change)") for n in pair.notes)
     assert pair.as_json()["passage"]["agrees"]
+
+
+def test_the_changes_table_has_the_passage_row(store, result, pair):
+    rows = [
+        r
+        for r in store.read("changes").to_pylist()
+        if r["input_hash"] == result.input_hash and r["param"] == PASSAGE_PARAM
+    ]
+    assert len(rows) == 1 and rows[0]["to_campaign"] == pair.after and not rows[0]["named"]
+    assert rows[0]["delta"] == pair.passage.excess and rows[0]["real"] == pair.passage.changed
 
 
 def test_no_passages_skips_the_evidence(store):
