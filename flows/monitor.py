@@ -64,6 +64,7 @@ def monitor_structure(
     flow_run_id: str | None = None,
     alpha: float = ALPHA,
     temperature: bool = True,
+    passages: bool = True,
 ):
     """Compare every campaign of the structure(s) and write ``results/changes``.
 
@@ -80,6 +81,8 @@ def monitor_structure(
         Family-wise false-alarm level per pair of campaigns.
     temperature : bool
         Fit the temperature trend where the manifests give the deck's temperature.
+    passages : bool
+        Add each pair's passage evidence (:class:`stages.monitor.MonitorSettings`).
     """
     from stages.monitor import MonitorSettings
 
@@ -91,7 +94,7 @@ def monitor_structure(
         structures = structures or campaign_structures(params["campaign_dir"])
     if not structures:
         return Failed(message="no structure: give structure, or flow_run_id of process-campaign")
-    settings = MonitorSettings(alpha=alpha, temperature=temperature)
+    settings = MonitorSettings(alpha=alpha, temperature=temperature, passages=passages)
     out = {}
     for name in structures:
         try:
