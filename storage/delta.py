@@ -32,6 +32,15 @@ from schemas.tables import KEYS, RESULTS, SAMPLES
 TABLES = {**RESULTS, "accel": SAMPLES, "laser": SAMPLES}
 TAG_PREFIX = "ballast."
 COMMIT_ATTEMPTS = 12
+#: a new table's ``delta.checkpointInterval``: each load of a table replays at most this many
+#: commit files after its latest checkpoint (Delta's default, 100, made every ingest of a
+#: store under scheduled runs read more of the log than the one before)
+CHECKPOINT_EVERY = 10
+#: a results table is compacted by the merge that leaves it with more files than this: each
+#: merge adds a small file and every read opens them all, so a ``runs`` table under scheduled
+#: runs made every ingest slower than the one before (``storage/maintenance.py`` still compacts
+#: the sample tables and vacuums on its schedule)
+COMPACT_AT = 8
 
 
 def code_version() -> str:
@@ -213,6 +222,7 @@ class Store:
                 TABLES[table],
                 mode="ignore",
                 partition_by=["campaign"] if table in ("accel", "laser") else None,
+                configuration={"delta.checkpointInterval": str(CHECKPOINT_EVERY)},
                 storage_options=self.storage_options,
                 commit_properties=self.commit_properties(),
             )
@@ -474,7 +484,25 @@ class Store:
             )
             return todo.num_rows
 
-        return self._retry(attempt)
+        written = self._retry(attempt)
+        if written:
+            self._compact_if_many(table)
+        return written
+
+    def _compact_if_many(self, table: str) -> bool:
+        """Compact a table whose files outnumber :data:`COMPACT_AT` (one commit, same rows:
+        readers at any version see the same data). A compaction that loses a race to another
+        writer's commit is left to the next merge. Returns whether it committed."""
+        dt = self.table(table)
+        if dt is None or len(dt.file_uris()) <= COMPACT_AT:
+            return False
+        try:
+            dt.optimize.compact(commit_properties=self.commit_properties())
+        except (CommitFailedError, DeltaError) as exc:
+            if not _is_conflict(exc):
+                raise
+            return False
+        return True
 
     def lease(self, campaign: str, what: str = "ingest"):
         """The writer lease of one campaign (``storage/lock.py``; a context manager)."""

@@ -18,6 +18,15 @@ A lease is stale, and may be taken over, when its ``expires`` time has passed (t
 renews it at every step of its write) or when its holder ran on this host and its process is
 gone (a writer killed with ``kill -9`` frees its campaign at once on the same machine, after
 the lease time elsewhere).
+
+Every take, renewal and release is one commit of the lock table, so its log would grow by two
+commits per lease for ever, and every load of the table (each wait poll, each renewal) would
+replay all of them: two edits ingested side by side got slower round after round. The lease's
+commits therefore also set the table's ``delta.checkpointInterval`` (:data:`CHECKPOINT_EVERY`)
+and a short ``delta.logRetentionDuration`` (:data:`LOG_RETENTION`): Delta writes a checkpoint
+every few commits and then deletes the commit files older than the retention, so a load reads
+one checkpoint and at most :data:`CHECKPOINT_EVERY` commits however many leases came before
+(an existing lock table is converted by its next lease).
 """
 
 from __future__ import annotations
@@ -39,6 +48,18 @@ LEASE_S = float(os.environ.get("BALLAST_LEASE_S", "900"))
 #: seconds a writer waits for a held lease before giving up (``$BALLAST_LOCK_WAIT_S``)
 WAIT_S = float(os.environ.get("BALLAST_LOCK_WAIT_S", "600"))
 _EMPTY = pa.schema([("lease", pa.string())])
+#: a checkpoint of the lock table every this many commits (a load replays at most as many)
+CHECKPOINT_EVERY = 10
+#: how long the lock table keeps commit files that a newer checkpoint summarises (its history
+#: is of no use; the minute only spares a reader that found the older checkpoint just before)
+LOG_RETENTION = "interval 1 minute"
+#: the table properties that keep the lock table's log short (set by every lease commit)
+LOG_PROPS = {
+    "delta.checkpointInterval": str(CHECKPOINT_EVERY),
+    "delta.logRetentionDuration": LOG_RETENTION,
+}
+#: loads of the lock table tried before an error is raised (a checkpoint deleted under us)
+LOAD_ATTEMPTS = 5
 
 
 class CampaignBusy(RuntimeError):
@@ -149,24 +170,70 @@ class CampaignLease:
         self.token = uuid.uuid4().hex
         self.waited_for: Holder | None = None
         self.waited_s = 0.0
+        self._dt: DeltaTable | None = None
+
+    def _load(self) -> DeltaTable:
+        """The lock table's current version.
+
+        A load that found a checkpoint which the retention then deleted (another lease's
+        commit wrote a newer one meanwhile) fails; it is tried again.
+
+        Raises
+        ------
+        TableNotFoundError
+            The table does not exist yet.
+        """
+        for attempt in range(LOAD_ATTEMPTS):
+            try:
+                return DeltaTable(self.uri, storage_options=self.storage_options)
+            except TableNotFoundError:
+                raise
+            except DeltaError:
+                if attempt == LOAD_ATTEMPTS - 1:
+                    raise
+                time.sleep(random.uniform(0.01, 0.05))
+        raise AssertionError("unreachable")
 
     def _table(self) -> DeltaTable:
-        """The lock table, created (empty, free) on first use."""
+        """The lock table at its latest version, created (empty, free) on first use.
+
+        Loaded once; later calls (each wait poll, each renewal) read only the commits since
+        (``update_incremental``: a listing and the new commit files), not the table again.
+        """
+        if self._dt is not None:
+            try:
+                self._dt.update_incremental()
+                return self._dt
+            except DeltaError:
+                self._dt = None
+        self._dt = self._open()
+        return self._dt
+
+    def _open(self) -> DeltaTable:
+        """The lock table loaded from its latest checkpoint, created first if need be."""
         try:
-            return DeltaTable(self.uri, storage_options=self.storage_options)
+            return self._load()
         except TableNotFoundError:
             pass
         if "://" not in self.uri:
             os.makedirs(os.path.dirname(self.uri), exist_ok=True)
         try:
-            DeltaTable.create(self.uri, _EMPTY, mode="ignore", storage_options=self.storage_options)
+            DeltaTable.create(
+                self.uri,
+                _EMPTY,
+                mode="ignore",
+                configuration=LOG_PROPS,
+                storage_options=self.storage_options,
+            )
         except DeltaError as exc:
             if not _is_race(exc):
                 raise
-        return DeltaTable(self.uri, storage_options=self.storage_options)
+        return self._load()
 
     def _props(self, now: float) -> dict[str, str]:
+        """The lease's table properties, held by us from ``now`` (and the log's own)."""
         return {
+            **LOG_PROPS,
             PREFIX + "token": self.token,
             PREFIX + "pid": str(os.getpid()),
             PREFIX + "host": socket.gethostname(),
@@ -248,7 +315,7 @@ class CampaignLease:
             holder = Holder.parse(dt.metadata().configuration)
             if holder is None or holder.token != self.token:
                 return
-            free = {k: "" for k in self._props(0.0)}
+            free = {**LOG_PROPS, **{k: "" for k in self._props(0.0) if k.startswith(PREFIX)}}
             try:
                 dt.alter.set_table_properties(free, raise_if_not_exists=False)
                 return
