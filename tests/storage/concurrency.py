@@ -41,14 +41,17 @@ STAGGER_S = 0.3
 
 @dataclass
 class Tally:
-    """What the rounds saw: seconds, exit codes, writers that waited or found nothing new."""
+    """What the rounds saw: seconds (in all and per round), exit codes, writers that waited
+    or found nothing new."""
 
     seconds: float = 0.0
+    rounds: list[float] = field(default_factory=list)
     exits: list[int] = field(default_factory=list)
     waited: int = 0
     nothing_new: int = 0
 
-    def add(self, results: list[tuple[int, str, str]]) -> None:
+    def add(self, results: list[tuple[int, str, str]], seconds: float) -> None:
+        self.rounds.append(seconds)
         self.exits += [rc for rc, _, _ in results]
         self.waited += sum("waited" in e for _, _, e in results)
         self.nothing_new += sum("nothing new" in o for _, o, _ in results)
@@ -57,7 +60,16 @@ class Tally:
         lost = self.exits.count(2)
         return (
             f"{what}: {len(self.exits)} ingests in {self.seconds:.1f} s, {self.waited} waited, "
-            f"{self.nothing_new} nothing new, {lost} exit 2"
+            f"{self.nothing_new} nothing new, {lost} exit 2; {self.spread()}"
+        )
+
+    def spread(self) -> str:
+        """The rounds' seconds: fastest, slowest, the median of the first and the last five
+        (a store that slows down with its past shows as a later median above the earlier)."""
+        r = self.rounds
+        return (
+            f"rounds {min(r):.1f} to {max(r):.1f} s, median of the first five "
+            f"{np.median(r[:5]):.1f} s, of the last five {np.median(r[-5:]):.1f} s"
         )
 
 
@@ -143,13 +155,14 @@ def same_campaign_rounds(
     tally = Tally()
     t0 = time.monotonic()
     for k in range(ROUNDS):
+        t = time.monotonic()
         uri, opened = store_for(k)
         if k % 2:
             assert finish([start(other, uri, env)])[0][0] == 0
         results = finish([start(tiny, uri, env), start(tiny, uri, env)])
         check_exits(results)
         assert check_store(opened()) == input_hash(tiny)
-        tally.add(results)
+        tally.add(results, time.monotonic() - t)
         assert sum("nothing new" in o for _, o, _ in results) <= 1, results
     tally.seconds = time.monotonic() - t0
     return tally
@@ -163,13 +176,14 @@ def two_edit_rounds(
     hashes = [input_hash(e) for e in edits]
     t0 = time.monotonic()
     for k in range(ROUNDS):
+        t = time.monotonic()
         first, second = edits[k % 2], edits[1 - k % 2]
         p1 = start(first, uri, env)
         time.sleep(STAGGER_S)
         results = finish([p1, start(second, uri, env)])
         check_exits(results)
         latest = check_store(opened())
-        tally.add(results)
+        tally.add(results, time.monotonic() - t)
         # a writer that waited wrote after the other had committed: its edit is the latest
         waited = [i for i, (rc, _, e) in enumerate(results) if rc == 0 and "waited" in e]
         if len(waited) == 1:
