@@ -23,6 +23,7 @@ from pipeline.ingest.records import (
     IngestError,
     ReadResult,
     Stream,
+    first_hole,
     first_offset,
     read_file_bytes,
     sample_times_ns,
@@ -31,6 +32,8 @@ from pipeline.ingest.records import (
 PREAMBLE = b"SAEM"
 HEADER = struct.Struct("<4sIIIIHHI")
 MAX_VALUES_PER_FRAME = 64
+#: the longest packet: its header and 65535 frames (a uint16 count) of 64 values
+MAX_PACKET = HEADER.size + 0xFFFF * 4 * MAX_VALUES_PER_FRAME
 
 
 @dataclass
@@ -378,6 +381,30 @@ def _refuse_without_packet(path: Path, rel: str) -> None:
             raise IngestError(f"{rel}: no C-Box packet found in {size} bytes (preamble 'SAEM')")
 
 
+def _refuse_a_hole(path: Path, rel: str) -> None:
+    """Refuse a capture with a sparse hole longer than any packet (a valid capture and then
+    2 GiB of zeros that no disk holds, as a preallocated or cut file has), found from the
+    file's extents before it is read: :func:`parse_cbox` would hold the zeros in memory and
+    skip them with a warning.
+
+    Raises
+    ------
+    IngestError
+        Naming the byte offset where the hole starts and its length.
+    """
+    hole = first_hole(path, rel, MAX_PACKET + 1)
+    if hole is None:
+        return
+    start, end = hole
+    where = "the end of the file" if end == path.stat().st_size else f"byte offset {end}"
+    raise IngestError(
+        f"{rel}: byte offset {start}: a hole (zeros, no data on disk) of {end - start} bytes "
+        f"to {where}, longer than any C-Box packet ({MAX_PACKET} bytes): not part of a "
+        "capture (a preallocated file, or one cut short?); cut the file there "
+        f"(truncate -s {start}) or export the capture again"
+    )
+
+
 def read_cbox(
     path: Path, lasers: dict[int, tuple[str, float]], *, rel: str | None = None
 ) -> ReadResult:
@@ -404,6 +431,7 @@ def read_cbox(
         raise IngestError(f"{rel}: no sidecar {sidecar_path.name} beside the capture")
     sc = read_sidecar(sidecar_path)
     _refuse_without_packet(path, rel)
+    _refuse_a_hole(path, rel)
     data = read_file_bytes(path, rel)
     first = data.find(PREAMBLE)
     if first >= 0 and first + HEADER.size <= len(data):

@@ -107,6 +107,48 @@ def _next_data(f, pos: int, needle: bytes) -> int:
         return -1 if exc.errno == errno.ENXIO else pos
 
 
+def first_hole(path, rel: str, min_len: int) -> tuple[int, int] | None:
+    """The first hole of a sparse file at least ``min_len`` bytes long, as ``(start, end)``
+    byte offsets (``end`` the file's size for a hole to the end); None when there is none, or
+    the file system does not say (no ``SEEK_HOLE``). Found from the file's extents
+    (``lseek``), nothing read.
+
+    Raises
+    ------
+    IngestError
+        The file cannot be opened.
+    """
+    if not hasattr(os, "SEEK_HOLE"):
+        return None
+    try:
+        with path.open("rb", buffering=0) as f:
+            return _hole_from(f.fileno(), os.fstat(f.fileno()).st_size, min_len)
+    except OSError as exc:
+        raise IngestError(f"{rel}: cannot read: {exc.strerror}") from None
+
+
+def _hole_from(fd: int, size: int, min_len: int) -> tuple[int, int] | None:
+    """:func:`first_hole` on an open file of ``size`` bytes."""
+    pos = 0
+    while pos < size:
+        try:
+            start = os.lseek(fd, pos, os.SEEK_HOLE)
+        except OSError:
+            return None
+        if start >= size:  # the virtual hole at the end of every file
+            return None
+        try:
+            end = os.lseek(fd, start, os.SEEK_DATA)
+        except OSError as exc:
+            if exc.errno != errno.ENXIO:
+                return None
+            end = size
+        if end - start >= min_len:
+            return start, end
+        pos = end
+    return None
+
+
 def datetime_ns(dt) -> int:
     """UTC ns of an aware datetime, in integer arithmetic (floats lose the microseconds)."""
     import calendar
