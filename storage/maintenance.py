@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from storage.delta import TABLES, Store
+from storage.delta import CHECKPOINT_EVERY, TABLES, Store
 
 DEFAULT_RETENTION_HOURS = 168
 
@@ -61,6 +61,7 @@ def maintain_table(
     if dt is None:
         return None
     before, files_before = dt.version(), len(dt.file_uris())
+    _short_log(dt)
     dt.optimize.compact(target_size=target_size, commit_properties=store.commit_properties())
     dt = store.table(table)
     dt.create_checkpoint()
@@ -73,6 +74,14 @@ def maintain_table(
     return Maintained(
         table, before, dt.version(), files_before, len(dt.file_uris()), True, list(removed)
     )
+
+
+def _short_log(dt) -> None:
+    """Give a table made before tables checkpointed every ``CHECKPOINT_EVERY`` commits that
+    interval (one metadata commit; later commits then checkpoint by themselves)."""
+    key = "delta.checkpointInterval"
+    if key not in dt.metadata().configuration:
+        dt.alter.set_table_properties({key: str(CHECKPOINT_EVERY)}, raise_if_not_exists=False)
 
 
 def maintain(

@@ -94,3 +94,16 @@ def test_repeated_ingests_keep_every_table_short_to_load_and_read(tiny_campaign,
     assert max(most.values()) <= CHECKPOINT_EVERY, most
     assert max(files.values()) <= COMPACT_AT, files
     assert check_store(store) == input_hash(edits[(INGESTS - 1) % 2])
+
+
+def test_maintenance_gives_an_older_table_the_checkpoint_interval(tmp_path):
+    from storage.delta import TABLES
+    from storage.maintenance import maintain
+
+    store = Store(tmp_path)
+    Path(store.uri("runs")).parent.mkdir(parents=True)
+    DeltaTable.create(store.uri("runs"), TABLES["runs"])  # as tables were made before
+    assert "delta.checkpointInterval" not in store.table("runs").metadata().configuration
+    maintain(store, ["runs"], vacuum=False)
+    conf = store.table("runs").metadata().configuration
+    assert conf["delta.checkpointInterval"] == str(CHECKPOINT_EVERY)
