@@ -4,7 +4,8 @@ declare it, the structures of a campaign folder; and (slow) on the local stack
 worker, the S3 store; no Dask), two campaigns of the series (tests/track_reference/series.py)
 run through ``process-campaign/ballast`` one after the other, each completed run starting
 ``monitor-structure/ballast`` by its event trigger, and the second monitor run's rows in
-``results/changes``: the bearings named between them, nothing else."""
+``results/changes``: the bearings named between them, and the deck's EI, which a colder day
+moved and two campaigns cannot tell from a change (said to be possibly environmental)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ import pytest
 import yaml
 
 from flows.monitor import TRIGGER, campaign_structures
-from pipeline.monitoring.estimates import COMPLIANCE
+from pipeline.monitoring.estimates import COMPLIANCE, EI
 from tests.support.prefect_runs import DEPLOYMENT
 from tests.track_reference import series
 
@@ -102,7 +103,10 @@ def test_monitor_structure_runs_after_each_campaign_and_fills_changes(tmp_path_f
             ("series-c1", "series-c2")
         }
         named = {r["param"] for r in last if r["named"] and r["real"]}
-        assert named == {COMPLIANCE}
+        # two campaigns give no temperature trend: the colder deck's EI (7 K, -0.3 %/K) is
+        # named beside the bearings, and said to be possibly environmental
+        assert named == {COMPLIANCE, EI}
+        assert {r["verdict"] for r in last} == {"changed_or_environmental"}
         assert all(r["structure"] == series.STRUCTURE_ID for r in last)
     finally:
         down = stack_cli(state, "down", timeout=120)
