@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from storage.delta import Store
+from storage.files import write_text_via_temporary
 
 DASK_ADDRESS_ENV = "BALLAST_DASK_ADDRESS"
 TASK_RUNNER_ENV = "BALLAST_TASK_RUNNER"
@@ -129,7 +130,5 @@ def model_file(model: str | None, store: Store) -> Path:
     path = Path(store.files_root) / "models" / "base.toml"
     if not path.is_file() or path.read_text() != DEFAULT_MODEL:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(DEFAULT_MODEL)
-        tmp.replace(path)
+        write_text_via_temporary(path, DEFAULT_MODEL)
     return path

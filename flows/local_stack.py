@@ -104,10 +104,13 @@ def load(state: Path) -> dict:
 
 def save(state: Path, info: dict) -> None:
     """Record the stack (mode 600: it holds the database password)."""
-    tmp = state / f".{STATE_FILE}.tmp"
-    tmp.write_text(json.dumps(info, indent=2))
-    tmp.chmod(0o600)
-    tmp.replace(state / STATE_FILE)
+    from storage.files import write_via_temporary  # here: the module imports no store
+
+    def write(tmp: Path) -> None:
+        tmp.write_text(json.dumps(info, indent=2))
+        tmp.chmod(0o600)
+
+    write_via_temporary(state / STATE_FILE, write)
 
 
 # ---- PostgreSQL binaries and user ---------------------------------------------------------

@@ -13,6 +13,7 @@ from flows.common import model_file, open_store, run_ids
 from stages.errors import StageInputError
 from stages.modes import OmaSettings
 from storage.raw import latest_ingest
+from storage.rows import latest
 
 #: The identification's defaults (one place: stages/modes.py).
 OMA = OmaSettings()
@@ -83,9 +84,8 @@ def identify_modes(
 @flow(name="update-beam")
 def update_beam(campaign: str, store: str | None = None, modes: list[int] | None = None) -> dict:
     """EI of the equivalent beam from the campaign's identified bending modes."""
-    s = open_store(store)
-    rows = [m for m in s.read("modes").to_pylist() if m["campaign"] == campaign]
-    modes_hash = max(rows, key=lambda m: m["created_at"])["input_hash"] if rows else ""
+    last = latest(open_store(store), "modes", campaign)
+    modes_hash = last["input_hash"] if last else ""
     return tasks.beam(campaign, store, modes_hash, modes, _run_id())
 
 
@@ -106,8 +106,8 @@ def process_passage(
     ``ledger``, ``diagnoses``); the model defaults to the base model with bridge damping."""
     s = open_store(store)
     ingest_hash = latest_ingest(s, campaign)["input_hash"]
-    ei = [r for r in s.read("beam_updates").to_pylist() if r["campaign"] == campaign]
-    beam = {"input_hash": max(ei, key=lambda r: r["created_at"])["input_hash"]} if ei else {}
+    ei = latest(s, "beam_updates", campaign)
+    beam = {"input_hash": ei["input_hash"]} if ei else {}
     settings = passage_settings(seed, identify, richardson, de_maxiter, de_popsize, n_refit)
     return tasks.passage(
         campaign,

@@ -13,6 +13,7 @@ import numpy as np
 from stages.errors import StageInputError
 from stages.modes import figure_dir
 from storage.delta import Store
+from storage.files import figure_path
 from storage.raw import NotInStore, campaign_manifest
 from storage.results import identified_bending, write_beam_findings, write_beam_update
 
@@ -176,7 +177,7 @@ def update_beam(
     try:
         manifest = campaign_manifest(store, campaign)
         latest, bending = identified_bending(store, campaign, modes)
-        folder = figure_dir(store, campaign)  # before any commit: the figure is written last
+        figure_dir(store, campaign)  # before any commit: the figure is written last
         stage = update_beam_from_modes(manifest, bending, campaign)
     except (NotInStore, ModeMismatch) as exc:
         raise StageInputError(str(exc)) from None
@@ -184,5 +185,5 @@ def update_beam(
     write_beam_findings(store, campaign, stage.findings, latest, run_id)
     from pipeline.report.figures import plot_objective
 
-    fig = plot_objective(stage.update, folder / "objective.png")
+    fig = plot_objective(stage.update, figure_path(store, campaign, "objective"))
     return BeamResult(campaign=campaign, input_hash=latest, stage=stage, figure=str(fig))

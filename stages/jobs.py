@@ -1,17 +1,16 @@
 """What the passage stages share, for the CLI and the flows alike (docs/design.md): passages
 from the store and their results back into it:
 a passage's record, case and model, the latest calibration of a model version, the provenance
-of result rows, the ``calibrations``, ``ledger`` and ``diagnoses`` rows, and where figures go.
+of result rows, the ``calibrations``, ``ledger`` and ``diagnoses`` rows, and where figures go
+(the rows and paths themselves are built by the results seam, storage/rows.py and
+storage/files.py).
 """
 
 from __future__ import annotations
 
 import json
-import uuid
-from datetime import UTC, datetime
 from pathlib import Path
 
-import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline.calibration.fit import Calibration
@@ -20,22 +19,17 @@ from pipeline.physics.model import BridgeCase, Model
 from pipeline.physics.model_file import ModelVersion, load_model_version
 from pipeline.report.figures import plot_calibration
 from pipeline.signal.passage import PassageRecord, passage_record
-from schemas.tables import RESULTS
 from storage.delta import Store
-from storage.raw import (
-    NotInStore,
-    campaign_manifest,
-    code_version,
-    latest_ingest,
-    latest_samples,
-)
+from storage.files import figure_path
+from storage.raw import NotInStore, campaign_manifest, latest_ingest, latest_samples
+from storage.rows import Provenance, latest, result_table
 
 
 def beam_EI(store: Store, campaign: str, manifest) -> float:
     """EI (N m^2) from the campaign's latest beam update, else the manifest's."""
-    rows = [r for r in store.read("beam_updates").to_pylist() if r["campaign"] == campaign]
-    if rows:
-        return float(max(rows, key=lambda r: r["created_at"])["EI_Nm2"])
+    row = latest(store, "beam_updates", campaign)
+    if row is not None:
+        return float(row["EI_Nm2"])
     if manifest.bridge.EI_Nm2 is not None:
         return float(manifest.bridge.EI_Nm2)
     raise NotInStore(
@@ -103,26 +97,31 @@ class PassageJob:
         case = passage_case(store, campaign, self.manifest, self.passage, (self.record.x_m,))
         self.model: Model = self.version.build(case)
 
-    def provenance(self) -> dict:
-        """The provenance columns of a result row."""
-        return {
-            "run_id": self.run_id or uuid.uuid4().hex[:12],
-            "campaign": self.campaign,
-            "passage": self.passage.id,
-            "model_version": self.version.version_id,
-            "input_hash": latest_ingest(self.store, self.campaign)["input_hash"],
-            "code_version": code_version(),
-            "created_at": datetime.now(UTC),
-        }
+    def provenance(self) -> Provenance:
+        """The provenance of this passage's and version's result rows (now, the latest
+        ingest's input hash)."""
+        return Provenance.of(
+            campaign=self.campaign,
+            input_hash=latest_ingest(self.store, self.campaign)["input_hash"],
+            run_id=self.run_id,
+            passage=self.passage.id,
+            model_version=self.version.version_id,
+        )
 
     def latest_calibration(self) -> dict[str, float] | None:
         """Parameter values of this version's latest calibration on this passage."""
         return latest_calibration(self.store, self.campaign, self.passage.id, self.version)
 
     def figure_path(self, kind: str) -> Path:
-        """``<store>/figures/<campaign>/<passage>-<version>-<kind>.png``."""
-        name = f"{self.passage.id}-{self.version.version_id[:12]}-{kind}.png"
-        return self.store.files_root / "figures" / self.campaign / name
+        """Where this passage's and version's figure of ``kind`` goes
+        (:func:`storage.files.figure_path`)."""
+        return figure_path(
+            self.store,
+            self.campaign,
+            kind,
+            passage=self.passage.id,
+            model_version=self.version.version_id,
+        )
 
 
 def latest_calibration_params(
@@ -130,16 +129,8 @@ def latest_calibration_params(
 ) -> dict[str, dict] | None:
     """The ``params`` of a version's latest calibration on a passage (``{key: {value, std,
     ...}}``), or ``None``."""
-    rows = [
-        r
-        for r in store.read("calibrations").to_pylist()
-        if r["campaign"] == campaign
-        and r["passage"] == passage_id
-        and r["model_version"] == version_id
-    ]
-    if not rows:
-        return None
-    return json.loads(max(rows, key=lambda r: r["created_at"])["params"])
+    row = latest(store, "calibrations", campaign, passage=passage_id, model_version=version_id)
+    return None if row is None else json.loads(row["params"])
 
 
 def latest_calibration(
@@ -167,21 +158,19 @@ def write_calibration(job: PassageJob, cal: Calibration, *, joint: bool = False)
         ),
     )
     row = {
-        **prov,
         "params": json.dumps(params),
         "error": cal.error,
         "correlation": cal.correlation,
         "noise_floor": cal.noise_floor,
     }
-    job.store.merge("calibrations", pa.Table.from_pylist([row], schema=RESULTS["calibrations"]))
+    job.store.merge("calibrations", result_table("calibrations", [row], prov))
     ledger = {
-        **prov,
         "model_name": job.version.name,
         "parent": job.version.parent,
         "error": cal.error,
         "correlation": cal.correlation,
     }
-    job.store.merge("ledger", pa.Table.from_pylist([ledger], schema=RESULTS["ledger"]))
+    job.store.merge("ledger", result_table("ledger", [ledger], prov))
     return {
         "passage": job.passage.id,
         "model_version": job.version.version_id,
@@ -200,21 +189,17 @@ def write_diagnosis(job: PassageJob, diagnosis) -> dict:
     """Write one passage's ``diagnoses`` row; returns the diagnosis as JSON."""
     body = diagnosis.as_json()
     row = {
-        **job.provenance(),
         "error": diagnosis.error,
         "correlation": diagnosis.correlation,
         "noise_floor": diagnosis.noise_floor,
         "verdict": diagnosis.verdict,
         "report": json.dumps(body, default=float),
     }
-    job.store.merge("diagnoses", pa.Table.from_pylist([row], schema=RESULTS["diagnoses"]))
+    job.store.merge("diagnoses", result_table("diagnoses", [row], job.provenance()))
     return body
 
 
 def write_sensitivity(job: PassageJob, indices: dict[str, dict[str, dict[str, float]]]) -> int:
     """Write a Sobol study's ``sensitivity`` rows (``indices[output][param]``); rows written."""
-    prov = job.provenance()
-    rows = [
-        {**prov, "output": out, "param": k, **v} for out, d in indices.items() for k, v in d.items()
-    ]
-    return job.store.merge("sensitivity", pa.Table.from_pylist(rows, schema=RESULTS["sensitivity"]))
+    rows = [{"output": out, "param": k, **v} for out, d in indices.items() for k, v in d.items()]
+    return job.store.merge("sensitivity", result_table("sensitivity", rows, job.provenance()))

@@ -7,9 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.diagnosis.loop import Round
-from stages.atomic import write_text_via_temporary
 from stages.jobs import PassageJob, write_calibration, write_diagnosis
 from stages.passages import diagnosis_figure
+from storage.files import write_text_via_temporary
 
 
 def write_atomic(path: Path, text: str) -> None:

@@ -3,8 +3,6 @@ the ``identify-modes`` flow)."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -12,6 +10,7 @@ from pipeline.oma.identify import identify_modes
 from pipeline.oma.ssi import OMAError
 from stages.errors import StageInputError
 from storage.delta import Store
+from storage.files import figure_folder, figure_path, writable_figure_folder
 from storage.raw import NotInStore
 from storage.results import oma_input, write_modes
 
@@ -135,14 +134,14 @@ def identify(
     try:
         kwargs = settings.resolved()
         data = oma_input(store, campaign)
-        folder = figure_dir(store, campaign)  # before any commit: the figure is written last
+        figure_dir(store, campaign)  # before any commit: the figure is written last
         result = identify_modes(data.y, data.fs, data.ids, data.y_m, data.delays_s, **kwargs)
     except (NotInStore, OMAError, ValueError) as exc:
         raise StageInputError(str(exc)) from None
     input_hash, modes = write_modes(store, campaign, result, data.ingest_hash, run_id)
     from pipeline.report.figures import plot_stabilization
 
-    fig = plot_stabilization(result, data.y, data.fs, folder / "stabilization.png")
+    fig = plot_stabilization(result, data.y, data.fs, figure_path(store, campaign, "stabilization"))
     return OmaResult(
         campaign=campaign,
         input_hash=input_hash,
@@ -166,16 +165,12 @@ def figure_dir(store: Store, campaign: str) -> Path:
         The folder cannot be made or written to (read-only, full, a file in its place),
         naming it.
     """
-    folder = Path(store.files_root) / "figures" / campaign
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-check-", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
+        return writable_figure_folder(store, campaign)
     except OSError as exc:
         raise StageInputError(
-            f"figure folder {folder}: {(exc.strerror or str(exc)).lower()}; nothing was "
+            f"figure folder {figure_folder(store, campaign)}: "
+            f"{(exc.strerror or str(exc)).lower()}; nothing was "
             "computed or written, the store keeps its last complete version (make the folder "
             "writable and re-run)"
         ) from None
-    return folder

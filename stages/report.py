@@ -22,14 +22,16 @@ from pipeline.physics.velocity import velocity_study
 from pipeline.report.campaign import PassageData, ReportData, VersionData, build_report
 from pipeline.updating.beam import update_beam
 from schemas.campaign import Manifest
-from stages.atomic import write_text_via_temporary
 from stages.errors import StageInputError
 from storage.delta import Store
+from storage.files import figure_path, write_text_via_temporary
 from storage.raw import NotInStore, accel_records, campaign_manifest, latest_ingest
-from storage.rows import campaign_rows, latest, latest_per, latest_run
+from storage.rows import campaign_rows, latest, latest_per, latest_run, written_order
 
 #: Damping ratios of the report's velocity study (the calibrated one is added).
 VELOCITY_ZETAS = (0.0, 0.01, 0.05)
+#: What one sensitivity run shares: the model version and the input hash.
+SOBOL_RUN = ("model_version", "input_hash")
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,9 @@ def _spectrum(store: Store, campaign: str, sensors: list[dict], poles: list[dict
     return (f_psd, p.sum(axis=0)), min(fs / 2, 1.15 * max(r["f_Hz"] for r in poles))
 
 
-def _beam(rows: list[dict], modes: list[dict], manifest: Manifest):
-    """The latest beam update as the report shows it, and the updating objective recomputed."""
-    row = latest(rows)
+def _beam(row: dict | None, modes: list[dict], manifest: Manifest):
+    """The latest beam update (``row``) as the report shows it, and the updating objective
+    recomputed."""
     if row is None:
         return None, None
     b = manifest.bridge
@@ -95,18 +97,17 @@ def _beam(rows: list[dict], modes: list[dict], manifest: Manifest):
 def _versions(store: Store, campaign: str, passage: str) -> list[VersionData]:
     """The passage's model versions in calibration order, each with its calibration,
     diagnosis and figure."""
-    ledger = [r for r in campaign_rows(store, "ledger", campaign) if r["passage"] == passage]
-    cals = latest_per(campaign_rows(store, "calibrations", campaign), "passage", "model_version")
-    diags = latest_per(campaign_rows(store, "diagnoses", campaign), "passage", "model_version")
-    figures = store.files_root / "figures" / campaign
+    ledger = campaign_rows(store, "ledger", campaign, passage=passage)
+    cals = latest_per(store, "calibrations", campaign, "passage", "model_version")
+    diags = latest_per(store, "diagnoses", campaign, "passage", "model_version")
     out = []
-    for r in sorted(ledger, key=lambda r: r["created_at"]):
+    for r in written_order(ledger):
         cal = cals.get((passage, r["model_version"]))
         diag = diags.get((passage, r["model_version"]))
-        stem = f"{passage}-{r['model_version'][:12]}"
-        fig = figures / f"{stem}-diagnosis.png"
+        version = {"passage": passage, "model_version": r["model_version"]}
+        fig = figure_path(store, campaign, "diagnosis", **version)
         if not fig.is_file():
-            fig = figures / f"{stem}-calibration.png"
+            fig = figure_path(store, campaign, "calibration", **version)
         out.append(
             VersionData(
                 model_version=r["model_version"],
@@ -123,25 +124,24 @@ def _versions(store: Store, campaign: str, passage: str) -> list[VersionData]:
     return out
 
 
-def _sobol(rows: list[dict]) -> tuple[dict | None, str | None]:
-    """The latest sensitivity run of a passage: indices per output and parameter."""
-    last = latest(rows)
-    if last is None:
+def _sobol(store: Store, campaign: str, passage: str) -> tuple[dict | None, str | None]:
+    """The latest sensitivity run of a passage (one model version and input hash): indices per
+    output and parameter, and the version."""
+    run = latest_run(store, "sensitivity", campaign, same=SOBOL_RUN, passage=passage)
+    if not run:
         return None, None
     sobol: dict = {}
-    for s in rows:
-        if s["model_version"] == last["model_version"] and s["input_hash"] == last["input_hash"]:
-            sobol.setdefault(s["output"], {})[s["param"]] = {
-                k: s[k] for k in ("S1", "S1_conf", "ST", "ST_conf")
-            }
-    return sobol, last["model_version"]
+    for s in run:
+        sobol.setdefault(s["output"], {})[s["param"]] = {
+            k: s[k] for k in ("S1", "S1_conf", "ST", "ST_conf")
+        }
+    return sobol, run[0]["model_version"]
 
 
 def _passages(store: Store, campaign: str, manifest: Manifest) -> list[PassageData]:
-    sens = campaign_rows(store, "sensitivity", campaign)
     out = []
     for mp in manifest.passages:
-        sobol, sobol_version = _sobol([s for s in sens if s["passage"] == mp.id])
+        sobol, sobol_version = _sobol(store, campaign, mp.id)
         out.append(
             PassageData(
                 id=mp.id,
@@ -208,20 +208,18 @@ def gather(
         ingest = latest_ingest(store, campaign)
     except NotInStore as exc:
         raise StageInputError(str(exc)) from None
-    qa = [
-        r for r in campaign_rows(store, "qa", campaign) if r["input_hash"] == ingest["input_hash"]
-    ]
-    modes = sorted(latest_run(campaign_rows(store, "modes", campaign)), key=lambda m: m["f_Hz"])
+    qa = campaign_rows(store, "qa", campaign, input_hash=ingest["input_hash"])
+    modes = sorted(latest_run(store, "modes", campaign), key=lambda m: m["f_Hz"])
     for m in modes:
         m["shape"] = json.loads(m["shape"])
-    poles = latest_run(campaign_rows(store, "poles", campaign))
+    poles = latest_run(store, "poles", campaign)
     sensors = [
         {"id": a.id, "x_m": a.x_m, "y_m": a.y_m}
         for a in manifest.accelerometers
         if a.direction == "z"
     ]
     psd, f_max = _spectrum(store, campaign, sensors, poles)
-    beam, update = _beam(campaign_rows(store, "beam_updates", campaign), modes, manifest)
+    beam, update = _beam(latest(store, "beam_updates", campaign), modes, manifest)
     passages = _passages(store, campaign, manifest)
     zetas = [
         p.versions[-1].params["bridge_damping.zeta"]["value"]

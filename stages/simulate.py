@@ -12,9 +12,9 @@ import pyarrow as pa
 
 from pipeline.ingest.records import datetime_ns
 from pipeline.physics.model_file import load_model_version
-from stages.atomic import write_via_temporary
 from stages.jobs import find_passage, latest_calibration, passage_case
 from storage.delta import Store
+from storage.files import write_via_temporary
 from storage.raw import campaign_manifest
 
 #: Record length (s) when the passage gives no window.

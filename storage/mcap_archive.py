@@ -20,6 +20,7 @@ from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
 
 from pipeline.ingest.campaign import Campaign
+from storage.files import write_via_temporary
 from storage.mcap_bulk import BulkWriter
 
 SCHEMA_NAME = "ballast.Sample"
@@ -103,18 +104,6 @@ def archive_path(root: Path, campaign: Campaign) -> Path:
     return root / "mcap" / campaign.id / f"{campaign.input_hash[:16]}.mcap"
 
 
-def _remove_stale(path: Path) -> None:
-    """Delete temporary files that a killed writer of this archive left behind."""
-    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
-        try:
-            pid = int(tmp.name.rsplit(".", 2)[-2])
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            tmp.unlink(missing_ok=True)
-        except (ValueError, PermissionError):
-            continue
-
-
 def _add_samples(w: BulkWriter, streams, channels: list[int]) -> None:
     """Every sample of every stream, in time order, one message each."""
     t_all = np.concatenate([s.t_ns for s in streams])
@@ -132,63 +121,64 @@ def _add_samples(w: BulkWriter, streams, channels: list[int]) -> None:
 
 
 def write_archive(root: Path, campaign: Campaign) -> tuple[Path, bool]:
-    """Write the campaign's MCAP archive unless it exists; returns (path, written)."""
+    """Write the campaign's MCAP archive unless it exists; returns (path, written).
+
+    Written through :func:`storage.files.write_via_temporary` (a killed writer's temporary is
+    removed by the next write)."""
     path = archive_path(root, campaign)
     if path.exists():
         return path, False
     path.parent.mkdir(parents=True, exist_ok=True)
-    _remove_stale(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     now = time.time_ns()
-    try:
-        with tmp.open("wb") as f:
-            w = BulkWriter(f)
-            schema_id = w.register_schema(SCHEMA_NAME, "protobuf", sample_schema())
-            channels = []
-            for s in campaign.streams:
-                if s.kind == "accel":
-                    topic = f"/accel/{s.sensor_id}"
-                else:
-                    topic = f"/laser/{s.sensor_id}/{Path(s.source).name}"
-                meta = {
-                    "unit": s.unit,
-                    "stream_id": s.stream_id,
-                    "sensor_id": s.sensor_id,
-                    "source": s.source,
-                    "fs_hz": repr(s.fs_hz),
-                    **{
-                        k: json.dumps(v, default=str)
-                        for k, v in s.meta.items()
-                        if not isinstance(v, np.ndarray)
-                    },
-                }
-                channels.append(w.register_channel(topic, "protobuf", schema_id, meta))
-            streams = campaign.streams or []
-            if streams:
-                _add_samples(w, streams, channels)
-            manifest = (campaign.folder / "campaign.toml").read_bytes()
-            w.add_attachment(now, now, "campaign.toml", "application/toml", manifest)
-            for p in campaign.manifest.passages:
-                for rel in p.laser_files:
-                    side = (campaign.folder / rel).with_name(
-                        Path(rel).name.removesuffix(".bin") + ".json"
-                    )
-                    if rel.endswith(".cbox.bin") and side.is_file():
-                        w.add_attachment(
-                            now,
-                            now,
-                            side.relative_to(campaign.folder).as_posix(),
-                            "application/json",
-                            side.read_bytes(),
-                        )
-            w.finish()
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_via_temporary(path, lambda tmp: _write_mcap(tmp, campaign, now))
     return path, True
+
+
+def _write_mcap(tmp: Path, campaign: Campaign, now: int) -> None:
+    """The archive's whole content into ``tmp``, synced to disk."""
+    with tmp.open("wb") as f:
+        w = BulkWriter(f)
+        schema_id = w.register_schema(SCHEMA_NAME, "protobuf", sample_schema())
+        channels = []
+        for s in campaign.streams:
+            if s.kind == "accel":
+                topic = f"/accel/{s.sensor_id}"
+            else:
+                topic = f"/laser/{s.sensor_id}/{Path(s.source).name}"
+            meta = {
+                "unit": s.unit,
+                "stream_id": s.stream_id,
+                "sensor_id": s.sensor_id,
+                "source": s.source,
+                "fs_hz": repr(s.fs_hz),
+                **{
+                    k: json.dumps(v, default=str)
+                    for k, v in s.meta.items()
+                    if not isinstance(v, np.ndarray)
+                },
+            }
+            channels.append(w.register_channel(topic, "protobuf", schema_id, meta))
+        streams = campaign.streams or []
+        if streams:
+            _add_samples(w, streams, channels)
+        manifest = (campaign.folder / "campaign.toml").read_bytes()
+        w.add_attachment(now, now, "campaign.toml", "application/toml", manifest)
+        for p in campaign.manifest.passages:
+            for rel in p.laser_files:
+                side = (campaign.folder / rel).with_name(
+                    Path(rel).name.removesuffix(".bin") + ".json"
+                )
+                if rel.endswith(".cbox.bin") and side.is_file():
+                    w.add_attachment(
+                        now,
+                        now,
+                        side.relative_to(campaign.folder).as_posix(),
+                        "application/json",
+                        side.read_bytes(),
+                    )
+        w.finish()
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def read_archive(path: Path) -> dict[str, dict[str, np.ndarray]]:

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import json
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 
 import numpy as np
 import pyarrow as pa
 
 from pipeline.ingest.campaign import Campaign
-from schemas.tables import RESULTS
 from storage.delta import Store, code_version
+from storage.rows import Provenance, campaign_ids, latest, result_table
 
 __all__ = ["NotInStore", "Store", "code_version", "latest_ingest", "write_campaign"]
 
@@ -45,18 +43,6 @@ def samples_table(campaign: Campaign, kind: str) -> pa.Table:
     )
 
 
-def _provenance(n: int, run_id: str, campaign: Campaign, now: datetime) -> dict[str, list]:
-    return {
-        "run_id": [run_id] * n,
-        "campaign": [campaign.id] * n,
-        "passage": [None] * n,
-        "model_version": [None] * n,
-        "input_hash": [campaign.input_hash] * n,
-        "code_version": [code_version()] * n,
-        "created_at": [now] * n,
-    }
-
-
 @dataclass
 class IngestOutcome:
     """What an ingest wrote: the run id and, per table, whether it committed."""
@@ -85,11 +71,9 @@ def write_campaign(
     """
     renew = renew or (lambda: None)
     store.check("accel", "laser", "qa", "runs")
-    run_id = run_id or uuid.uuid4().hex[:12]
-    now = datetime.now(UTC)
-    outcome = IngestOutcome(run_id)
-    mine = _ingest_runs(store, campaign.id)
-    last = max(mine, key=lambda r: r["created_at"]) if mine else None
+    prov = Provenance.of(campaign=campaign.id, input_hash=campaign.input_hash, run_id=run_id)
+    outcome = IngestOutcome(prov.run_id)
+    last = latest(store, "runs", campaign.id, stage="ingest")
     if last is not None:
         outcome.previous_files = {f["path"]: f["sha256"] for f in json.loads(last["files"])}
     tables = {kind: samples_table(campaign, kind) for kind in ("accel", "laser")}
@@ -97,47 +81,35 @@ def write_campaign(
         renew()
         if table.num_columns and store.stage_campaign(kind, campaign.id, table):
             outcome.written[kind] = table.num_rows
-    qa = [f.as_dict() for f in campaign.findings]
-    qa_rows = {
-        **_provenance(len(qa), run_id, campaign, now),
-        **{
-            k: [q[k] for q in qa]
-            for k in ("stream", "check", "value", "unit", "severity", "message")
-        },
-    }
+    qa = [
+        {k: q[k] for k in ("stream", "check", "value", "unit", "severity", "message")}
+        for q in (f.as_dict() for f in campaign.findings)
+    ]
     renew()
-    outcome.written["qa"] = store.merge("qa", pa.table(qa_rows, schema=RESULTS["qa"]))
+    outcome.written["qa"] = store.merge("qa", result_table("qa", qa, prov))
     outcome.written["runs"] = 0
     if last is None or last["input_hash"] != campaign.input_hash:
-        row = _run_row(campaign, run_id, now)
         renew()
-        outcome.written["runs"] = store.merge("runs", pa.table(row, schema=RESULTS["runs"]))
+        outcome.written["runs"] = store.merge(
+            "runs", result_table("runs", [_run_row(campaign)], prov)
+        )
     for kind, table in tables.items():
         store.prune_campaign(kind, campaign.id, campaign.input_hash if table.num_columns else None)
     return outcome
 
 
-def _run_row(campaign: Campaign, run_id: str, now: datetime) -> dict:
-    files = json.dumps([vars(f) for f in campaign.files])
+def _run_row(campaign: Campaign) -> dict:
+    """The ``runs`` row's own columns of an ingest."""
     parameters = {
         "folder": str(campaign.folder),
         "manifest": campaign.manifest.model_dump(mode="json"),
     }
     return {
-        **_provenance(1, run_id, campaign, now),
-        "stage": ["ingest"],
-        "status": ["completed"],
-        "files": [files],
-        "parameters": [json.dumps(parameters)],
+        "stage": "ingest",
+        "status": "completed",
+        "files": json.dumps([vars(f) for f in campaign.files]),
+        "parameters": json.dumps(parameters),
     }
-
-
-def _ingest_runs(store: Store, campaign: str) -> list[dict]:
-    return [
-        r
-        for r in store.read("runs").to_pylist()
-        if r["campaign"] == campaign and r["stage"] == "ingest"
-    ]
 
 
 def latest_samples(store: Store, kind: str, campaign: str, *more) -> pa.Table:
@@ -182,14 +154,14 @@ class NotInStore(KeyError):
 
 def latest_ingest(store: Store, campaign: str) -> dict:
     """The campaign's most recent ingest run row."""
-    rows = _ingest_runs(store, campaign)
-    if not rows:
-        known = sorted({r["campaign"] for r in store.read("runs").to_pylist()})
+    row = latest(store, "runs", campaign, stage="ingest")
+    if row is None:
+        known = campaign_ids(store, "runs")
         raise NotInStore(
             f"campaign {campaign!r} has not been ingested into {store.root} "
             f"(campaigns there: {known or 'none'}); run ballast ingest first"
         )
-    return max(rows, key=lambda r: r["created_at"])
+    return row
 
 
 def campaign_manifest(store: Store, campaign: str):

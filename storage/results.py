@@ -5,32 +5,23 @@ from __future__ import annotations
 
 import hashlib
 import json
-import uuid
 from dataclasses import dataclass
-from datetime import UTC, datetime
 
 import numpy as np
 import pyarrow as pa
 
-from schemas.tables import RESULTS
 from storage.delta import Store
-from storage.raw import NotInStore, accel_records, campaign_manifest, code_version, latest_ingest
+from storage.raw import NotInStore, accel_records, campaign_manifest, latest_ingest
+from storage.rows import Provenance, latest_run, result_table
 
 
 def result_rows(
-    table: str, rows: list[dict], *, run_id: str, campaign: str, input_hash: str
+    table: str, rows: list[dict], *, run_id: str | None, campaign: str, input_hash: str
 ) -> pa.Table:
-    """Campaign-level result rows (no passage, no model version) with their provenance."""
-    prov = {
-        "run_id": run_id,
-        "campaign": campaign,
-        "passage": None,
-        "model_version": None,
-        "input_hash": input_hash,
-        "code_version": code_version(),
-        "created_at": datetime.now(UTC),
-    }
-    return pa.Table.from_pylist([{**prov, **r} for r in rows], schema=RESULTS[table])
+    """Campaign-level result rows (no passage, no model version) with their provenance
+    (:func:`storage.rows.result_table`)."""
+    prov = Provenance.of(campaign=campaign, input_hash=input_hash, run_id=run_id)
+    return result_table(table, rows, prov)
 
 
 def settings_hash(ingest_hash: str, settings: dict) -> str:
@@ -75,15 +66,10 @@ def write_modes(
 
     Returns the stage's input hash (ingest and settings) and the modes as JSON.
     """
-    run_id = run_id or uuid.uuid4().hex[:12]
     input_hash = settings_hash(ingest_hash, result.settings)
+    prov = Provenance.of(campaign=campaign, input_hash=input_hash, run_id=run_id)
     modes = result.modes_json()
-    store.merge(
-        "poles",
-        result_rows(
-            "poles", result.pole_rows(), run_id=run_id, campaign=campaign, input_hash=input_hash
-        ),
-    )
+    store.merge("poles", result_table("poles", result.pole_rows(), prov))
     rows = [
         {
             "mode_id": k,
@@ -98,9 +84,7 @@ def write_modes(
         }
         for k, m in enumerate(modes)
     ]
-    store.merge(
-        "modes", result_rows("modes", rows, run_id=run_id, campaign=campaign, input_hash=input_hash)
-    )
+    store.merge("modes", result_table("modes", rows, prov))
     return input_hash, modes
 
 
@@ -111,14 +95,11 @@ def identified_bending(
 
     Returns that identification's input hash and its bending ``modes`` rows by order.
     """
-    mine = [m for m in store.read("modes").to_pylist() if m["campaign"] == campaign]
-    if not mine:
+    run = latest_run(store, "modes", campaign)
+    if not run:
         raise NotInStore(f"campaign {campaign!r} has no identified modes; run ballast oma first")
-    latest = max(mine, key=lambda m: m["created_at"])["input_hash"]
-    bending = sorted(
-        (m for m in mine if m["input_hash"] == latest and m["kind"] == "bending"),
-        key=lambda m: m["order"],
-    )
+    latest = run[0]["input_hash"]
+    bending = sorted((m for m in run if m["kind"] == "bending"), key=lambda m: m["order"])
     if orders:
         bending = [m for m in bending if m["order"] in orders]
     if not bending:
@@ -137,7 +118,7 @@ def write_beam_findings(
         result_rows(
             "qa",
             [f.as_dict() for f in findings],
-            run_id=run_id or uuid.uuid4().hex[:12],
+            run_id=run_id,
             campaign=campaign,
             input_hash=input_hash,
         ),
@@ -161,7 +142,7 @@ def write_beam_update(
                     "modes_used": json.dumps(update.modes_used),
                 }
             ],
-            run_id=run_id or uuid.uuid4().hex[:12],
+            run_id=run_id,
             campaign=campaign,
             input_hash=input_hash,
         ),

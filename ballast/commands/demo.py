@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
@@ -41,6 +40,7 @@ from stages.passages import structure_evidence
 from stages.report import ReportSettings, write_report
 from stages.sensitivity import SensitivitySettings, sensitivity
 from storage.delta import Store
+from storage.files import write_via_temporary
 
 
 def _campaign(out: Path, spec, seed: int) -> tuple[Path, dict]:
@@ -56,13 +56,17 @@ def _campaign(out: Path, spec, seed: int) -> tuple[Path, dict]:
         raise InputError(
             f"{out} holds a demo campaign made with other settings; give another --out"
         )
-    tmp = out / ".campaign.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    truth = write_synthetic_campaign(tmp, out / ".truth.tmp.json", spec, seed=seed)
-    truth["ambient_minutes"] = spec.ambient_minutes
-    (out / ".truth.tmp.json").write_text(json.dumps(truth, indent=1))
-    tmp.replace(folder)
-    (out / ".truth.tmp.json").replace(truth_path)
+    truth: dict = {}
+
+    def write_truth(truth_tmp: Path) -> None:
+        def write_folder(tmp: Path) -> None:
+            truth.update(write_synthetic_campaign(tmp, truth_tmp, spec, seed=seed))
+
+        write_via_temporary(folder, write_folder)  # the folder first, then its truth
+        truth["ambient_minutes"] = spec.ambient_minutes
+        truth_tmp.write_text(json.dumps(truth, indent=1))
+
+    write_via_temporary(truth_path, write_truth)
     return folder, truth
 
 

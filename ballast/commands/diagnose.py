@@ -18,9 +18,10 @@ from pipeline.calibration.parallel import default_workers
 from pipeline.diagnosis.loop import add_effect
 from pipeline.physics.model_file import load_model_version
 from pipeline.report.figures import plot_ledger
-from stages.atomic import write_text_via_temporary
 from stages.passages import DiagnosisSettings, diagnose_passage, open_passage
 from storage.delta import Store
+from storage.files import figure_path, write_text_via_temporary
+from storage.rows import campaign_rows, latest_per, written_order
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
@@ -88,17 +89,13 @@ def cmd_model_add(args: argparse.Namespace) -> int:
 def cmd_ledger(args: argparse.Namespace) -> int:
     """Error per model version per passage."""
     store = Store(args.store)
-    rows = [r for r in store.read("ledger").to_pylist() if r["campaign"] == args.campaign]
+    rows = written_order(campaign_rows(store, "ledger", args.campaign))
     if not rows:
         raise InputError(f"campaign {args.campaign!r} has no ledger rows: run ballast calibrate")
-    floors = {}
-    for r in store.read("calibrations").to_pylist():
-        if r["campaign"] == args.campaign:
-            floors[r["passage"]] = r["noise_floor"]
-    rows.sort(key=lambda r: (r["passage"], r["created_at"]))
-    figure = plot_ledger(
-        rows, store.files_root / "figures" / args.campaign / "ledger.png", noise_floor=floors
-    )
+    cals = latest_per(store, "calibrations", args.campaign, "passage")
+    floors = {passage: r["noise_floor"] for (passage,), r in cals.items()}
+    rows.sort(key=lambda r: r["passage"])  # stable: each passage's rows stay in written order
+    figure = plot_ledger(rows, figure_path(store, args.campaign, "ledger"), noise_floor=floors)
     out_rows = [
         {
             "passage": r["passage"],
