@@ -157,15 +157,19 @@ def write_crash_log(command: str, argv: Sequence[str]) -> Path | str:
         return name
 
 
-def positive_int(text: str) -> int:
-    """An ``argparse`` type: an integer of at least 1 (argparse names the option and exits 2)."""
+def _int_at_least(text: str, low: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    if value < low:
+        raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: an integer of at least 1 (argparse names the option and exits 2)."""
+    return _int_at_least(text, 1)
 
 
 def output_file(text: str) -> Path:
@@ -189,13 +193,7 @@ def power_of_two(text: str) -> int:
 
 def nonnegative_int(text: str) -> int:
     """An ``argparse`` type: an integer of at least 0 (a seed)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
-    return value
+    return _int_at_least(text, 0)
 
 
 def _finite_float(text: str) -> float:

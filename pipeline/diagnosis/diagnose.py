@@ -594,6 +594,25 @@ def _refit_candidates(
     return pairs
 
 
+def where_it_misses(
+    model: Model, record: PassageRecord, values: Mapping[str, float], residual_m: np.ndarray
+) -> tuple[list[Window], list[Band]]:
+    """The residual by window along the train (:func:`residual_windows`) and by band about the
+    model's first frequency (:func:`residual_bands`), for ``model`` at ``values``."""
+    windows = residual_windows(
+        record.t_s - values["base.t_entry_s"],
+        record.w_m,
+        residual_m,
+        record.noise_std_m,
+        model.case.train,
+        model.load_case(values).speed_m_s,
+        model.case.span_m,
+    )
+    f1 = float(natural_frequencies(model.system(values), 1)[0])
+    bands = residual_bands(residual_m, record.fs_hz, f1, record.w_m, record.noise_std_m)
+    return windows, bands
+
+
 def diagnose(
     model: Model,
     record: PassageRecord,
@@ -645,17 +664,7 @@ def diagnose(
     residual = record.w_m - calibration.simulated_m
     whiten = Whitener.from_quiet(record.w_m[record.quiet])
     t_rel = record.t_s - values["base.t_entry_s"]
-    windows = residual_windows(
-        t_rel,
-        record.w_m,
-        residual,
-        record.noise_std_m,
-        model.case.train,
-        model.load_case(values).speed_m_s,
-        model.case.span_m,
-    )
-    f1 = float(natural_frequencies(model.system(values), 1)[0])
-    bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
+    windows, bands = where_it_misses(model, record, values, residual)
     notes: list[str] = []
     if not time_varying:
         notes.append("the time-stepping effects (train_mass, vehicle_suspension) were not scanned")

@@ -29,12 +29,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.calibration.fit import calibrate
-from pipeline.diagnosis.diagnose import PRACTICAL_FLOORS
+from pipeline.diagnosis.diagnose import PRACTICAL_FLOORS, where_it_misses
 from pipeline.diagnosis.loop import version_from_text
-from pipeline.diagnosis.residual import residual_bands, residual_windows
 from pipeline.monitoring.compare import PairResult
 from pipeline.monitoring.estimates import COMPLIANCE, EI, ZETA, CampaignEstimate
-from pipeline.physics.assembly import natural_frequencies
 from pipeline.physics.model import BridgeCase, Model
 from pipeline.signal.passage import PassageRecord
 
@@ -154,18 +152,7 @@ def fit_passage(model: Model, record: PassageRecord, campaign_id: str, passage_i
         exact_polish=False,
     )
     v = cal.values
-    residual = record.w_m - cal.simulated_m
-    windows = residual_windows(
-        record.t_s - v["base.t_entry_s"],
-        record.w_m,
-        residual,
-        record.noise_std_m,
-        model.case.train,
-        model.load_case(v).speed_m_s,
-        model.case.span_m,
-    )
-    f1 = float(natural_frequencies(model.system(v), 1)[0])
-    bands = residual_bands(residual, record.fs_hz, f1, record.w_m, record.noise_std_m)
+    windows, bands = where_it_misses(model, record, v, record.w_m - cal.simulated_m)
     return PassageFit(
         campaign_id,
         passage_id,

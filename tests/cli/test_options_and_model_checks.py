@@ -102,7 +102,7 @@ OPTION_CASES = {
     ),
     "calibrate --seed -1": (
         ["calibrate", "tiny", "--passage", "P1", "--model", MODEL, "--seed", "-1"],
-        "argument --seed: must be 0 or more, got -1",
+        "argument --seed: must be at least 0, got -1",
     ),
     "sensitivity --n 3": (
         ["sensitivity", "tiny", "--passage", "P1", "--model", MODEL, "--n", "3"],
