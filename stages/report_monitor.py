@@ -15,8 +15,8 @@ from pathlib import Path
 from pipeline.monitoring.estimates import COMPLIANCE, EI, ZETA
 from pipeline.monitoring.figures import plot_trends
 from pipeline.report.html import Figure, Heading, Paragraph, Section, Table, render_page
-from stages.atomic import write_text_via_temporary
 from stages.monitor import MonitorResult
+from storage.files import write_text_via_temporary
 
 #: The named and evidence parameters' keys in ``Monitoring.as_json()["campaigns"]``.
 CAMPAIGN_KEY = {EI: "EI_Nm2", COMPLIANCE: "bearing_compliance_m_N", ZETA: "zeta1"}

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from stages.atomic import write_text_via_temporary
 from stages.errors import StageInputError
 from stages.modes import identify
 from storage.delta import TABLES, Store
+from storage.files import write_text_via_temporary
 from tests.support.cli import run_ballast
 
 
