@@ -38,18 +38,7 @@ def noise_free(c: series.Campaign) -> np.ndarray:
 
 def manifest_fragment(n_samples: int) -> str:
     """The ``[[lasers]]``, ``[[passages]]`` and ``[trains]`` entries of the passage (TOML)."""
-    lines = []
-    for las in generate.LASERS:
-        lines += [
-            "[[lasers]]",
-            f'id = "{las["id"]}"',
-            f"channel = {las['channel']}",
-            f"x_m = {las['x_m']}",
-            f"y_m = {las['y_m']}",
-            f"range_mm = {las['range_mm']}",
-            f"sign = {las['sign']}",
-            "",
-        ]
+    lines = generate.laser_lines()
     t_end = generate.START_NS + round(n_samples * 1e9 / generate.FS_HZ)
     lines += [
         "[[passages]]",

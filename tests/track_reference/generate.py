@@ -443,17 +443,7 @@ def write_manifest(path: Path, case: Case, n: int, ambient: bool) -> None:
                 f"sensitivity_counts_per_ms2 = {ACCEL_COUNTS_PER_MS2}",
                 "",
             ]
-    for las in LASERS:
-        lines += [
-            "[[lasers]]",
-            f'id = "{las["id"]}"',
-            f"channel = {las['channel']}",
-            f"x_m = {las['x_m']}",
-            f"y_m = {las['y_m']}",
-            f"range_mm = {las['range_mm']}",
-            f"sign = {las['sign']}",
-            "",
-        ]
+    lines += laser_lines()
     lines += [
         "[[passages]]",
         'id = "P1"',
@@ -720,3 +710,20 @@ def main(argv: list[str] | None = None) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def laser_lines() -> list[str]:
+    """The manifest's ``[[lasers]]`` entries (TOML lines) of :data:`LASERS`."""
+    lines = []
+    for las in LASERS:
+        lines += [
+            "[[lasers]]",
+            f'id = "{las["id"]}"',
+            f"channel = {las['channel']}",
+            f"x_m = {las['x_m']}",
+            f"y_m = {las['y_m']}",
+            f"range_mm = {las['range_mm']}",
+            f"sign = {las['sign']}",
+            "",
+        ]
+    return lines
